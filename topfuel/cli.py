@@ -1,0 +1,55 @@
+"""The ``topfuel`` command line.  Each sub-command mirrors a Python API.
+
+Sub-command modules expose ``add_arguments(parser)`` and ``run(args) -> int``.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import sys
+
+from .errors import TopfuelError
+
+# name -> (module, one-line help)
+COMMANDS = {
+    "timeslip": ("topfuel.timeslip", "analyse a race time slip (thesis chapter 2)"),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="topfuel", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    for name, (modname, helptext) in COMMANDS.items():
+        mod = importlib.import_module(modname)
+        p = sub.add_parser(name, help=helptext, description=(mod.__doc__ or helptext).strip().splitlines()[0])
+        mod.add_arguments(p)
+        p.set_defaults(_run=mod.run)
+    return parser
+
+
+def _main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args._run(args) or 0)
+    except TopfuelError as exc:
+        print(f"topfuel {args.command}: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print(f"topfuel {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+def main(argv=None) -> None:
+    code = _main(argv)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    # pythonfmu 0.7.0 has a use-after-free at interpreter shutdown (TOOLCHAIN.md):
+    # everything is flushed and closed above, so leave without running finalizers.
+    os._exit(code)
+
+
+if __name__ == "__main__":
+    main()
