@@ -1,0 +1,34 @@
+"""Plain-Python physics of the dragster subsystems (no FMI code here).
+
+``REGISTRY`` maps (interface name, implementation) to the class path; the FMU
+build, the SSP generator and the monolithic reference all start from it.
+"""
+from __future__ import annotations
+
+import importlib
+
+REGISTRY: dict[tuple[str, str], str] = {
+    ("EngineClutch", "baseline"): "topfuel.components.engine_clutch:EngineClutch",
+    ("RearTire", "baseline"): "topfuel.components.rear_tire:RearTire",
+    ("Aerodynamics", "baseline"): "topfuel.components.aerodynamics:Aerodynamics",
+    ("Chassis", "baseline"): "topfuel.components.chassis:Chassis",
+}
+
+#: the four subsystems, in the default Gauss-Seidel order (chassis first,
+#: MODEL_NOTES: only chassis-first orders survive long macro steps)
+SUBSYSTEMS = ("Chassis", "Aerodynamics", "RearTire", "EngineClutch")
+
+
+def component_class(name: str, implementation: str = "baseline"):
+    """The class implementing subsystem ``name`` (e.g. "RearTire", "transient")."""
+    from ..errors import InputError
+
+    try:
+        path = REGISTRY[(name, implementation)]
+    except KeyError:
+        known = sorted(impl for (n, impl) in REGISTRY if n == name)
+        if not known:
+            raise InputError(f"unknown component {name!r} (known: {', '.join(SUBSYSTEMS)})") from None
+        raise InputError(f"component {name} has no implementation {implementation!r} (known: {', '.join(known)})") from None
+    mod, cls = path.split(":")
+    return getattr(importlib.import_module(mod), cls)
