@@ -134,6 +134,11 @@ class Component:
     INPUTS: ClassVar[tuple[Var, ...]] = ()
     OUTPUTS: ClassVar[tuple[Var, ...]] = ()
     STATES: ClassVar[tuple[Var, ...]] = ()
+    #: direct feedthrough: output name -> the input names it depends on at the
+    #: same instant (outputs not listed depend on states and time only).
+    #: Used for the evaluation order of the monolithic model and the FMI
+    #: ModelStructure dependencies.
+    FEEDTHROUGH: ClassVar[dict[str, tuple[str, ...]]] = {}
     #: how a co-simulation unit integrates its states over a step:
     #: "rk4" (explicit) or "sdirk2" (L-stable implicit, for stiff states)
     integrator: ClassVar[str] = "rk4"
