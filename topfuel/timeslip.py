@@ -261,7 +261,8 @@ def parse_timeslip(text: str, origin: str = "<string>", name: str = "") -> Race:
             raise InputError(f"{origin}: missing mark at {b:g} ft (a {finish:g} ft race needs "
                              f"{', '.join(f'{x:g}' for x in needed)} ft)")
     if finish not in traps:
-        raise InputError(f"{origin}: missing trap speed at the finish ({finish:g} ft)")
+        raise InputError(f"{origin}: missing trap speed at the finish ({finish:g} ft, the last mark; "
+                         "a 'trap' line gives its 66-ft average; file truncated?)")
     for d, (v, ln) in traps.items():
         if d > finish:
             raise InputError(f"{origin}, line {ln}: trap ends at {d:g} ft, beyond the finish at {finish:g} ft")
