@@ -1,0 +1,162 @@
+"""Engine and multi-disc slipping clutch.
+
+Engine (thesis 3.4, Fig. 3.5): power P(x) = P_rated (x + x^2 - x^3), x = w/w_rated
+(8000 hp at 8000 rpm; the cubic is ours, it has its maximum near 8000 rpm
+and falls off above), times a programmable fuel/timing multiplier that is
+piecewise linear in time (the crew chief's schedule, thesis 7.1), times a
+launch-torque increment (1 + d (1 - t/t_d)) for t < t_d (thesis 7.3: the
+increment "was linearly reduced to zero during one second"), times a soft
+rev limiter.  Engine inertia I_e.
+
+Clutch (our design; the thesis has none, ch. 8): Coulomb friction with
+capacity C(t, w_e) = C_base + C_lever * ramp(t) * (w_e / w_rated)^2 -- the
+centrifugal levers' force grows with engine speed squared and their
+contribution is released by a timer ramp from t_release over t_ramp.
+
+Modes (no chatter): while slipping the clutch sends its capacity torque to
+the drive shaft and the engine integrates I_e w_e' = T_e - C.  When the slip
+w_e - w_s reaches zero the clutch locks; it then sends the engine torque and
+the engine inertia to the drive-train (RearTire integrates J + N^2 I_e) and
+the engine speed follows the shaft.  It unlocks only if the torque it must
+transmit, T_e - I_e a_s, exceeds the capacity by ``unlock_margin``.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .base import Component, In, Out, P, St
+
+RPM = np.pi / 30.0
+HP = 550.0          # ft lbf/s per hp
+
+#: knot times [s] of the fuel/timing schedule (values are parameters fuel_0..)
+FUEL_KNOTS = (0.0, 0.6, 1.2, 1.8, 2.4, 3.2, 4.0)
+_FUEL_DEFAULTS = (0.75, 0.95, 1.15, 1.35, 1.45, 1.30, 1.05)
+_FUEL_SOURCE = "calibrated: topfuel calibrate on thesis Table 7.1 (MODEL_NOTES: rises to ~1.45 by ~2.3 s, then falls)"
+
+
+class EngineClutch(Component):
+    name = "EngineClutch"
+    description = "8000 hp engine with fuel/timing schedule, launch torque, rev limiter, and a timer/centrifugal slipping clutch"
+    integrator = "rk4"
+    max_internal_step = 2.5e-3        # MODEL_NOTES: RK4 <= 2.5 ms for the engine-clutch
+
+    PARAMETERS = (
+        P("power_rated", "ft.lbf/s", 8000.0 * HP, "rated engine power (8000 hp)", "thesis 3.4, Fig. 3.5", positive=True),
+        P("speed_rated", "rad/s", 8000.0 * RPM, "engine speed at rated power (8000 rpm)", "thesis 3.4, Fig. 3.5", positive=True),
+        P("inertia", "slug.ft2", 0.25, "engine rotating inertia I_e", "estimated: MODEL_NOTES consistent set", positive=True),
+        P("speed_launch", "rad/s", 7000.0 * RPM, "engine speed when the car launches (7000 rpm)",
+          "estimated: inside the 6000-8400 rpm operating range (thesis 3.4)", positive=True),
+        P("rev_limit_start", "rad/s", 8500.0 * RPM, "rev limiter starts cutting (8500 rpm)", "estimated: MODEL_NOTES", positive=True),
+        P("rev_limit_full", "rad/s", 8800.0 * RPM, "rev limiter cuts all torque (8800 rpm)", "estimated: MODEL_NOTES", positive=True),
+        *(P(f"fuel_{i}", "1", m, f"fuel/timing multiplier at t = {tk:g} s", _FUEL_SOURCE, min=0.0, tunable=True)
+          for i, (tk, m) in enumerate(zip(FUEL_KNOTS, _FUEL_DEFAULTS))),
+        P("launch_torque_increment", "1", 0.0, "extra launch torque as a fraction of the scheduled torque (0 = thesis' 1.00)",
+          "thesis 7.3 (normalised initial torque 1.00)", min=-0.9, tunable=True),
+        P("launch_torque_decay", "s", 1.0, "time over which the launch increment falls linearly to zero",
+          "thesis 7.3: reduced to zero during one second", positive=True),
+        P("clutch_base", "lbf.ft", 1600.0, "clutch capacity from the base springs",
+          "calibrated: topfuel calibrate on thesis Table 7.1", min=0.0),
+        P("clutch_lever", "lbf.ft", 2600.0, "centrifugal lever capacity at rated speed once fully released",
+          "calibrated: topfuel calibrate on thesis Table 7.1", min=0.0),
+        P("lever_release_time", "s", 0.0, "timer start of the lever release", "estimated: levers released at launch", min=0.0),
+        P("lever_ramp_time", "s", 2.2, "duration of the timer ramp of the lever release",
+          "calibrated: topfuel calibrate on thesis Table 7.1", positive=True),
+        P("unlock_margin", "1", 0.02, "hysteresis: unlock when the transmitted torque exceeds capacity by this fraction",
+          "estimated: prevents lock/unlock chatter", min=0.0),
+    )
+    INPUTS = (
+        In("shaft_speed", "rad/s", 0.0, "clutch output (drive shaft) speed"),
+        In("shaft_accel", "rad/s2", 0.0, "clutch output angular acceleration (used only to test for unlock)"),
+    )
+    STATES = (St("engine_speed", "rad/s", 7000.0 * RPM, "engine speed while the clutch slips"),)
+    OUTPUTS = (
+        Out("drive_torque", "lbf.ft", 0.0, "torque delivered to the drive shaft"),
+        Out("locked_inertia", "slug.ft2", 0.0, "engine inertia handed to the drive-train while locked (0 while slipping)"),
+        Out("engine_speed", "rad/s", 7000.0 * RPM, "engine speed"),
+        Out("engine_torque", "lbf.ft", 0.0, "engine torque"),
+        Out("engine_power", "ft.lbf/s", 0.0, "engine power"),
+        Out("clutch_power", "ft.lbf/s", 0.0, "power dissipated in the slipping clutch"),
+        Out("clutch_capacity", "lbf.ft", 0.0, "clutch torque capacity"),
+        Out("locked", "1", 0.0, "clutch locked flag (1 locked, 0 slipping)"),
+    )
+    FEEDTHROUGH = {"engine_speed": ("shaft_speed",), "engine_torque": ("shaft_speed",),
+                   "engine_power": ("shaft_speed",), "clutch_power": ("shaft_speed",),
+                   "drive_torque": ("shaft_speed",), "clutch_capacity": ("shaft_speed",)}
+
+    def check_parameters(self):
+        from ..errors import InputError
+        p = self.p
+        if p.rev_limit_full <= p.rev_limit_start:
+            raise InputError(f"parameter {self.name}.rev_limit_full ({p.rev_limit_full:g}) must exceed rev_limit_start ({p.rev_limit_start:g})")
+
+    def setup(self):
+        p = self.p
+        self._fuel = np.array([getattr(p, f"fuel_{i}") for i in range(len(FUEL_KNOTS))])
+        self._t_rated = p.power_rated / p.speed_rated
+        self.mode = 0                                    # 0 slipping, 1 locked
+
+    def initial_state(self, t, u):
+        return np.array([self.p.speed_launch])
+
+    # -- physics -----------------------------------------------------------------
+    def fuel(self, t):
+        return float(np.interp(t, FUEL_KNOTS, self._fuel))
+
+    def engine_torque(self, t, w):
+        """Engine torque [lbf ft] at time t [s] and engine speed w [rad/s]."""
+        p = self.p
+        x = w / p.speed_rated
+        base = self._t_rated * (1.0 + x - x * x)        # P(x)/w with P = P_r (x + x^2 - x^3)
+        launch = 1.0 + p.launch_torque_increment * max(0.0, 1.0 - t / p.launch_torque_decay)
+        limiter = min(1.0, max(0.0, (p.rev_limit_full - w) / (p.rev_limit_full - p.rev_limit_start)))
+        return base * self.fuel(t) * launch * limiter
+
+    def capacity(self, t, w):
+        p = self.p
+        ramp = min(1.0, max(0.0, (t - p.lever_release_time) / p.lever_ramp_time))
+        x = w / p.speed_rated
+        return p.clutch_base + p.clutch_lever * ramp * x * x
+
+    def derivatives(self, t, x, u):
+        if self.mode:
+            return np.zeros(1)
+        w = x[0]
+        slip = w - u[0]
+        T_c = self.capacity(t, w) * (1.0 if slip > 0.0 else -1.0 if slip < 0.0 else 0.0)
+        return np.array([(self.engine_torque(t, w) - T_c) / self.p.inertia])
+
+    def outputs(self, t, x, u):
+        ws = u[0]
+        if self.mode:
+            w = ws
+            Te = self.engine_torque(t, w)
+            C = self.capacity(t, w)
+            return np.array([Te, self.p.inertia, w, Te, Te * w, 0.0, C, 1.0])
+        w = x[0]
+        Te = self.engine_torque(t, w)
+        C = self.capacity(t, w)
+        slip = w - ws
+        T_c = C if slip > 0.0 else -C if slip < 0.0 else 0.0
+        return np.array([T_c, 0.0, w, Te, Te * w, T_c * slip, C, 0.0])
+
+    def transmitted_torque(self, t, u):
+        """Torque the locked clutch must carry: T_e - I_e a_s."""
+        w = u[0]
+        return self.engine_torque(t, w) - self.p.inertia * u[1]
+
+    def event_indicators(self, t, x, u):
+        if self.mode:
+            return np.array([self.capacity(t, u[0]) * (1.0 + self.p.unlock_margin) - self.transmitted_torque(t, u)])
+        return np.array([x[0] - u[0]])
+
+    def update_mode(self, t, x, u):
+        if self.mode == 0:
+            if x[0] - u[0] <= 0.0:
+                self.mode = 1
+                return np.array([u[0]]), True
+            return x, False
+        if self.transmitted_torque(t, u) > self.capacity(t, u[0]) * (1.0 + self.p.unlock_margin):
+            self.mode = 0
+            return np.array([u[0]]), True
+        return np.array([u[0]]), False
