@@ -405,6 +405,15 @@ class Correction:
 
 
 def correct_speeds(race: Race, v0_fts: Optional[float] = None) -> Correction:
+    """Section 2.3 correction; see :func:`_correct_speeds`.  An inconsistent slip is an InputError."""
+    try:
+        return _correct_speeds(race, v0_fts)
+    except (ValueError, np.linalg.LinAlgError) as exc:
+        raise InputError(f"{race.path or race.name}: the marks and trap speeds are inconsistent: no speed at "
+                         f"the line or point speed reproduces them ({exc})") from None
+
+
+def _correct_speeds(race: Race, v0_fts: Optional[float] = None) -> Correction:
     """Iterative correction of the trap speeds (section 2.3).
 
     Final speed: the spline clamped at v_f is re-made until its average over the last 66 ft
