@@ -1,0 +1,187 @@
+"""Monolithic reference: the same component objects and the same SSD wiring
+assembled as ONE ODE and integrated with scipy (LSODA by default; Radau and
+BDF available -- explicit methods fall into the silent tire-spin failure
+of MODEL_NOTES and are refused).
+
+Events: leaving the stage beam (race clock t = 0), every timing point,
+clutch lock/unlock (terminal: the integration restarts in the new mode),
+front lift-off/touch-down, the finish line (terminal), blow-over (terminal).
+
+CLI: ``topfuel reference [--json] [--track-length 1000] [--rtol ..] [--out DIR]``
+"""
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time as _time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from .errors import InputError, SimulationError
+from .race import STAGE_FT, TimeSlip, build_timeslip, timing_points
+from .system import ComponentSystem, parse_param_overrides
+from .orchestrator.ssp import load_system
+
+IMPLICIT = ("LSODA", "Radau", "BDF")
+BLOW_OVER_RAD = math.radians(30.0)
+
+
+@dataclass
+class RunResult:
+    """Signals as a structured array ('time' [s] and 'Component.var'), the
+    events [(time s, name)], and the time slip."""
+
+    signals: np.ndarray
+    events: list[tuple[float, str]]
+    timeslip: TimeSlip
+    wall_time: float = 0.0
+    info: dict = field(default_factory=dict)
+
+
+def _to_structured(names, rows):
+    dtype = [("time", "f8")] + [(n, "f8") for n in names]
+    arr = np.zeros(len(rows), dtype=dtype)
+    if rows:
+        data = np.asarray(rows)
+        for i, (n, _) in enumerate(dtype):
+            arr[n] = data[:, i]
+    return arr
+
+
+def simulate_reference(ssd=None, params=None, use=None, track_length: float = 1320.0, stop_time: float = 8.0,
+                       method: str = "LSODA", rtol: float = 1e-8, atol: float = 1e-9, sample: float = 1e-3,
+                       system: ComponentSystem | None = None) -> RunResult:
+    """Integrate the race.  ``params``: {"Component": {"name": value}} overrides of the .ssv values."""
+    if method not in IMPLICIT:
+        raise InputError(f"--method {method}: use an implicit method {IMPLICIT} (the rear tire is stiff, MODEL_NOTES)")
+    if not (0 < rtol < 1):
+        raise InputError(f"--rtol {rtol}: must be in (0, 1)")
+    wall0 = _time.perf_counter()
+    sysm = system or ComponentSystem(load_system(ssd),
+                                     overrides=params, use=use)
+    names = sysm.signal_names()
+    ci_ch = sysm.names.index("Chassis")
+    i_dist = sysm.comps[ci_ch].index(sysm.comps[ci_ch].OUTPUTS)["distance"]
+    i_lift = sysm.comps[ci_ch].index(sysm.comps[ci_ch].OUTPUTS)["front_lift"]
+    i_pitch = sysm.comps[ci_ch].index(sysm.comps[ci_ch].OUTPUTS)["pitch"]
+    marks = [STAGE_FT] + [STAGE_FT + d for d in timing_points(track_length)]
+    finish = STAGE_FT + track_length
+    moded = [i for i, c in enumerate(sysm.comps) if c.event_indicators(0.0, np.zeros(len(c.STATES)) + 1.0, c.default_inputs()).size]
+
+    def dist(t, x):
+        sysm.evaluate(t, x)
+        return sysm.outputs[ci_ch]
+
+    def f(t, x):
+        return sysm.derivatives(t, x)
+
+    # events -------------------------------------------------------------
+    def mark_event(d):
+        ev = lambda t, x: dist(t, x)[i_dist] - d
+        ev.terminal, ev.direction = (d == finish), 1
+        return ev
+
+    lift_ev = lambda t, x: dist(t, x)[i_lift] - 1e-6
+    lift_ev.terminal, lift_ev.direction = False, 0
+    blow_ev = lambda t, x: dist(t, x)[i_pitch] - BLOW_OVER_RAD
+    blow_ev.terminal, blow_ev.direction = True, 1
+
+    def mode_event(ci):
+        def ev(t, x):
+            xs = sysm.evaluate(t, x)
+            return sysm.comps[ci].event_indicators(t, xs[ci], sysm.inputs[ci])[0]
+        ev.terminal, ev.direction = True, -1
+        return ev
+
+    mark_evs = [mark_event(d) for d in marks]
+    mode_evs = [mode_event(ci) for ci in moded]
+    events_all = mark_evs + [lift_ev, blow_ev] + mode_evs
+
+    x = sysm.initial_state(0.0)
+    t = 0.0
+    rows, events = [], []
+    crossings: dict[float, float] = {}
+    problems: list[str] = []
+    nfev = 0
+    finished = False
+    while t < stop_time and not finished:
+        sol = solve_ivp(f, (t, stop_time), x, method=method, rtol=rtol, atol=atol, events=events_all,
+                        dense_output=True, max_step=0.05)
+        nfev += sol.nfev
+        if sol.status == -1:
+            raise SimulationError(f"reference solver failed at t = {sol.t[-1]:.4f} s: {sol.message}")
+        t_end = sol.t[-1]
+        # record samples on the fixed grid (integer ticks, no float drift) plus the end point
+        k0 = int(math.ceil(t / sample - 1e-9))
+        k1 = int(math.floor(t_end / sample + 1e-9))
+        ts = [k * sample for k in range(k0, k1 + 1) if t <= k * sample < t_end] + [t_end]
+        for tt in ts:
+            xx = sol.sol(tt) if tt < t_end else sol.y[:, -1]
+            sysm.evaluate(tt, xx)
+            rows.append([tt] + [float(v) for y in sysm.outputs for v in y])
+        # events of this segment
+        stop_reason = None
+        for k, d in enumerate(marks):
+            for te in sol.t_events[k]:
+                crossings.setdefault(d, float(te))
+                if d == finish:
+                    finished = True
+        for te in sol.t_events[len(marks)]:
+            events.append((float(te), "front lift-off/touch-down"))
+        if len(sol.t_events[len(marks) + 1]):
+            problems.append(f"the car blew over at t = {sol.t_events[len(marks) + 1][0]:.3f} s")
+            stop_reason = "blow-over"
+        x = sol.y[:, -1].copy()
+        t = t_end
+        if stop_reason:
+            break
+        if sol.status == 1 and not finished:
+            # a mode event: let each moded component switch
+            xs = sysm.evaluate(t, x)
+            changed_any = False
+            for ci in moded:
+                c = sysm.comps[ci]
+                xn, changed = c.update_mode(t, xs[ci], sysm.inputs[ci])
+                if changed:
+                    changed_any = True
+                    sysm.invalidate()
+                    x[sysm.offsets[ci]:sysm.offsets[ci + 1]] = xn
+                    events.append((t, f"{sysm.names[ci]} mode {c.mode}"))
+            if not changed_any:
+                # indicator touched zero without a switch: step past it
+                t_next = min(stop_time, t + 1e-6)
+                sol2 = solve_ivp(f, (t, t_next), x, method=method, rtol=rtol, atol=atol)
+                x, t = sol2.y[:, -1].copy(), t_next
+    signals = _to_structured(names, rows)
+    slip = build_timeslip(crossings, track_length, signals, problems)
+    return RunResult(signals, events, slip, _time.perf_counter() - wall0, {"nfev": nfev, "method": method, "rtol": rtol})
+
+
+# -- CLI -----------------------------------------------------------------------------
+def add_arguments(p):
+    p.add_argument("--ssp", default=None, help="system (.ssd or .ssp); default: the shipped 2004 race")
+    p.add_argument("--param", action="append", default=[], metavar="Component.name=value", help="override a parameter (repeatable)")
+    p.add_argument("--track-length", type=float, default=1320.0, choices=[1000.0, 1320.0])
+    p.add_argument("--stop-time", type=float, default=8.0)
+    p.add_argument("--method", default="LSODA", choices=IMPLICIT)
+    p.add_argument("--rtol", type=float, default=1e-8)
+    p.add_argument("--out", default=None, help="write results.csv and plots to this folder")
+    p.add_argument("--json", action="store_true", help="print the time slip as one JSON object")
+
+
+def run(args) -> int:
+    res = simulate_reference(args.ssp, params=parse_param_overrides(args.param), track_length=args.track_length,
+                             stop_time=args.stop_time, method=args.method, rtol=args.rtol, atol=args.rtol * 0.1)
+    if args.out:
+        from .results import write_results
+        write_results(res, args.out, title="monolithic reference")
+    if args.json:
+        print(json.dumps(res.timeslip.to_json()))
+    else:
+        print(f"monolithic reference ({args.method}, rtol {args.rtol:g}), {res.wall_time:.2f} s wall")
+        print(res.timeslip.format())
+    return 0 if not res.timeslip.problems else 1
