@@ -68,7 +68,7 @@ _PEAK_SOURCE = ("computed: quasi-static inverse of the best-segment time slip (t
                 "by topfuel.components.traction_inverse")
 #: defaults of the peak table: overwritten in the .ssv by `topfuel traction` (the inverse);
 #: a test checks the shipped values equal that computation.
-_PEAK_DEFAULTS = (3.2, 3.2, 3.0, 2.6, 2.2, 1.9, 1.7, 1.6, 1.6)
+_PEAK_DEFAULTS = (3.4942, 2.9455, 2.3630, 2.3126, 2.1357, 1.4872, 0.8169, 0.5158, 0.5060)
 
 
 class RearTire(Component):
