@@ -1,0 +1,233 @@
+"""Build one FMU per component implementation and the .ssp archive.
+
+* :func:`build_fmus` — one pythonfmu FMU per ``topfuel.components.REGISTRY``
+  entry (``RearTire`` for the baseline, ``RearTire_transient`` for another
+  implementation), each with a generated main script of a unique module name
+  and a bundled copy of the ``topfuel`` subset it needs, then
+  modelDescription.xml post-processed (units, min/max, ModelStructure).
+* :func:`build_ssp` — ``topfuel.ssp``: SystemStructure.ssd (connectors from
+  the declarations, connections from the committed ``ssp/`` SSD),
+  ``resources/<FMU>.fmu`` and ``parameters/<FMU>.ssv``.
+"""
+from __future__ import annotations
+
+import re
+import shutil
+import sys
+import tempfile
+import zipfile
+from pathlib import Path
+from string import Template
+from xml.etree import ElementTree as ET
+
+from .. import components as _components
+from ..errors import InputError
+from . import slave as _slave
+from .units import base_unit_attrib, rate_unit
+
+HERE = Path(__file__).resolve().parent
+TEMPLATE = HERE / "templates" / "fmu_main.py.tmpl"
+
+
+# -- names ---------------------------------------------------------------------------
+def fmu_name(interface: str, implementation: str = "baseline") -> str:
+    """FMU model identifier: ``RearTire`` (baseline) or ``RearTire_transient``."""
+    return interface if implementation == "baseline" else f"{interface}_{implementation}"
+
+
+def module_name(name: str) -> str:
+    """Unique main-script module of an FMU: RearTire_transient -> topfuel_fmu_rear_tire_transient."""
+    snake = re.sub(r"(?<=[a-z0-9])([A-Z])", r"_\1", name).lower()
+    return "topfuel_fmu_" + re.sub(r"_+", "_", snake)
+
+
+def _keys(components) -> list[tuple[str, str]]:
+    if components is None:
+        return list(_components.REGISTRY)
+    keys = []
+    for c in components:
+        if isinstance(c, str):
+            interface, _, impl = c.replace(":", "_", 1).partition("_")
+            c = (interface, impl or "baseline")
+        _components.component_class(*c)          # InputError for an unknown one
+        keys.append(tuple(c))
+    return keys
+
+
+# -- the bundled package -----------------------------------------------------------------
+def _bundle(dest: Path) -> Path:
+    """Copy topfuel/{__init__,errors}.py, topfuel/components/*.py and
+    topfuel/fmus/{__init__,slave}.py into ``dest/topfuel``."""
+    import topfuel
+
+    pkg = dest / "topfuel"
+    (pkg / "components").mkdir(parents=True)
+    (pkg / "fmus").mkdir()
+    top = Path(topfuel.__file__).parent
+    for f in ("__init__.py", "errors.py"):
+        shutil.copy2(top / f, pkg / f)
+    for f in sorted(Path(_components.__file__).parent.glob("*.py")):
+        shutil.copy2(f, pkg / "components" / f.name)
+    for f in ("__init__.py", "slave.py"):
+        shutil.copy2(HERE / f, pkg / "fmus" / f)
+    return pkg
+
+
+# -- modelDescription post-processing ------------------------------------------------------------
+def _fix_model_description(xml: bytes, cls) -> bytes:
+    root = ET.fromstring(xml)
+    rows = _slave.layout(cls)
+    by_name = {name: (kind, v) for kind, name, v in rows}
+    svs = root.find("ModelVariables").findall("ScalarVariable")
+    index = {sv.get("name"): i + 1 for i, sv in enumerate(svs)}
+    if [sv.get("name") for sv in svs] != [name for _, name, _ in rows]:
+        raise RuntimeError(f"{cls.name}: pythonfmu's variables differ from the declarations")
+
+    used = []
+    for sv in svs:
+        kind, v = by_name[sv.get("name")]
+        real = sv.find("Real")
+        if real is None:
+            continue
+        unit = rate_unit(v.unit) if kind == "rate" else v.unit
+        real.set("unit", unit)
+        if unit not in used:
+            used.append(unit)
+        if kind == "parameter":
+            if v.min is not None:
+                real.set("min", repr(float(v.min)))
+            if v.max is not None:
+                real.set("max", repr(float(v.max)))
+        # exact declared start (pythonfmu writes 16 digits, not always round-trip)
+        start = real.attrib.pop("start", None)
+        if start is not None:
+            real.set("start", "0.0" if kind == "rate" else repr(float(v.start)))
+
+    # UnitDefinitions right after CoSimulation (schema order)
+    for old in root.findall("UnitDefinitions"):
+        root.remove(old)
+    units = ET.Element("UnitDefinitions")
+    for u in used:
+        ET.SubElement(ET.SubElement(units, "Unit", name=u), "BaseUnit", base_unit_attrib(u))
+    pos = list(root).index(root.find("CoSimulation")) + 1
+    root.insert(pos, units)
+
+    # ModelStructure from FEEDTHROUGH
+    inputs = {v.name for v in cls.INPUTS}
+    outputs = [v.name for v in cls.OUTPUTS]
+    for out, deps in cls.FEEDTHROUGH.items():
+        if out not in outputs:
+            raise InputError(f"{cls.__name__}.FEEDTHROUGH names {out!r}, which is not an output")
+        for d in deps:
+            if d not in inputs:
+                raise InputError(f"{cls.__name__}.FEEDTHROUGH[{out!r}] names {d!r}, which is not an input")
+    ms = root.find("ModelStructure")
+    for child in list(ms):
+        ms.remove(child)
+    if outputs:
+        outs = ET.SubElement(ms, "Outputs")
+        for out in outputs:
+            deps = sorted(index[d] for d in set(cls.FEEDTHROUGH.get(out, ())))
+            ET.SubElement(outs, "Unknown", index=str(index[out]), dependencies=" ".join(map(str, deps)))
+        init = ET.SubElement(ms, "InitialUnknowns")
+        for out in outputs:   # initial="calculated": from parameters and inputs
+            ET.SubElement(init, "Unknown", index=str(index[out]))
+    ET.indent(root, space="  ")
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
+
+
+def _rewrite_zip(path: Path, name: str, data: bytes) -> None:
+    tmp = path.with_suffix(".tmp")
+    with zipfile.ZipFile(path) as src, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as dst:
+        for info in src.infolist():
+            if info.filename == name:
+                continue
+            dst.writestr(info.filename, src.read(info.filename))
+        dst.writestr(name, data)
+    tmp.replace(path)
+
+
+# -- FMUs ----------------------------------------------------------------------------------
+def build_fmu(out_dir, interface: str, implementation: str = "baseline", *,
+              component_class=None, extra_files=()) -> Path:
+    """Build ``out_dir/<fmu_name>.fmu`` for one registry entry.
+
+    ``component_class`` (with ``extra_files``, modules bundled next to the
+    main script) builds an FMU of a class outside the registry (tests)."""
+    from pythonfmu.builder import FmuBuilder
+
+    cls = component_class or _components.component_class(interface, implementation)
+    name = fmu_name(interface, implementation)
+    mod = module_name(name)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="topfuel_fmu_") as tmp:
+        tmp = Path(tmp)
+        script = tmp / f"{mod}.py"
+        script.write_text(Template(TEMPLATE.read_text()).substitute(
+            fmu_name=name, interface=interface, implementation=implementation,
+            class_path=f"{cls.__module__}:{cls.__name__}", module=cls.__module__, class_name=cls.__name__))
+        pkg = _bundle(tmp / "bundle")
+        saved_path = list(sys.path)
+        try:
+            fmu = FmuBuilder.build_FMU(script, dest=out_dir / f"{name}.fmu",
+                                       project_files=[pkg, *map(Path, extra_files)])
+        finally:
+            sys.path[:] = saved_path
+            sys.modules.pop(mod, None)
+    fmu = Path(fmu)
+    with zipfile.ZipFile(fmu) as zf:
+        md = zf.read("modelDescription.xml")
+    _rewrite_zip(fmu, "modelDescription.xml", _fix_model_description(md, cls))
+    return fmu
+
+
+def build_fmus(out_dir, components=None) -> list[Path]:
+    """Build one FMU per registry entry (or per ``components``: keys
+    ``("RearTire", "transient")`` or names ``"RearTire_transient"``)
+    into ``out_dir``; return their paths."""
+    return [build_fmu(out_dir, *key) for key in _keys(components)]
+
+
+def build_ssp(out_dir, fmu_paths=None, ssp_dir=None, implementations=None, name="topfuel.ssp") -> Path:
+    """Package ``out_dir/topfuel.ssp``: SystemStructure.ssd (connectors
+    regenerated from the declarations, connections from ``ssp_dir``'s SSD),
+    ``resources/<FMU>.fmu`` and ``parameters/<FMU>.ssv`` (from ``ssp_dir``,
+    or generated from the declared start values where missing).
+
+    ``implementations`` maps an interface to a non-baseline implementation,
+    e.g. ``{"RearTire": "transient"}``.  ``fmu_paths`` (name -> path) are
+    used when given, otherwise the FMUs are built into ``out_dir``."""
+    from . import ssp
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    ssp_dir = Path(ssp_dir) if ssp_dir is not None else ssp.SSP_DIR
+    system = ssp.system_components(implementations)
+    names = {iface: fmu_name(iface, cls.implementation) for iface, cls in system.items()}
+    if fmu_paths is None:
+        built = build_fmus(out_dir, [(iface, cls.implementation) for iface, cls in system.items()])
+        fmu_paths = {p.stem: p for p in built}
+    fmu_paths = {k: Path(v) for k, v in fmu_paths.items()}
+    missing = [n for n in names.values() if n not in fmu_paths]
+    if missing:
+        raise InputError(f"build_ssp: no FMU given for {', '.join(missing)}")
+
+    ssd_src = ssp_dir / ssp.SSD_NAME
+    connections = ssp.read_connections(ssd_src)
+    ssd = ssp.render_ssd(system, ssp.connections_element(ssd_src))
+    problems = ssp.check_connections(system, connections)
+    if problems:
+        raise InputError(f"{ssd_src}: " + "; ".join(problems))
+    target = out_dir / name
+    tmp = target.with_suffix(".tmp")
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
+        zf.writestr(ssp.SSD_NAME, ssd)
+        for iface, cls in system.items():
+            n = names[iface]
+            zf.write(fmu_paths[n], f"resources/{n}.fmu")
+            ssv = ssp_dir / "parameters" / f"{n}.ssv"
+            values = ssp.read_parameter_set(ssv, cls) if ssv.exists() else None
+            zf.writestr(f"parameters/{n}.ssv", ssp.render_parameter_set(cls, values))
+    tmp.replace(target)
+    return target

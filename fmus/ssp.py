@@ -1,0 +1,289 @@
+"""SSP 1.0 files of the dragster: ``ssp/SystemStructure.ssd`` and one
+``ssp/parameters/<FMU>.ssv`` per component.
+
+The connectors and units are generated from the component declarations;
+the connection list is data: it lives in the committed SSD's
+``<ssd:Connections>`` and :func:`update_ssp` keeps it as it is.
+:func:`write_parameter_sets` lets a calibration overwrite chosen values.
+"""
+from __future__ import annotations
+
+import copy
+import math
+from pathlib import Path
+
+from lxml import etree
+
+from .. import components as _components
+from ..errors import InputError
+from .units import base_unit_attrib, definition
+
+SSP_DIR = Path(__file__).resolve().parent.parent / "ssp"
+SSD_NAME = "SystemStructure.ssd"
+SYSTEM_NAME = "Dragster"
+PARAMETER_SET = "quickest-2004"
+START_TIME, STOP_TIME = 0.0, 4.5
+
+SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
+SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
+SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
+NS = {"ssd": SSD, "ssc": SSC, "ssv": SSV}
+
+
+def _q(prefix, tag):
+    return f"{{{NS[prefix]}}}{tag}"
+
+
+def system_components(implementations=None) -> dict:
+    """Interface name -> component class, for the four subsystems
+    (baseline unless ``implementations`` says otherwise)."""
+    implementations = implementations or {}
+    unknown = set(implementations) - set(_components.SUBSYSTEMS)
+    if unknown:
+        raise InputError(f"unknown component {sorted(unknown)[0]!r} (known: {', '.join(_components.SUBSYSTEMS)})")
+    return {n: _components.component_class(n, implementations.get(n, "baseline")) for n in _components.SUBSYSTEMS}
+
+
+def connectors(cls) -> list[tuple[str, str, str, str | None, str]]:
+    """(name, kind, type, unit, description) of each declared variable of ``cls``."""
+    rows = []
+    for kind, group in (("parameter", cls.PARAMETERS), ("input", cls.INPUTS), ("output", cls.OUTPUTS)):
+        for v in group:
+            rows.append((v.name, kind, v.type, v.unit if v.type == "Real" else None, v.description))
+    return rows
+
+
+def _units_element(parent_tag, units):
+    el = etree.Element(parent_tag)
+    for u in units:
+        unit = etree.SubElement(el, _q("ssc", "Unit"), name=u)
+        etree.SubElement(unit, _q("ssc", "BaseUnit"), base_unit_attrib(u))
+    return el
+
+
+def _fmu_name(iface, cls):
+    return iface if cls.implementation == "baseline" else f"{iface}_{cls.implementation}"
+
+
+# -- SSD ----------------------------------------------------------------------------------
+def render_ssd(system: dict, connections) -> bytes:
+    """The SSD for ``system`` (interface -> class) with ``connections``:
+    (startElement, startConnector, endElement, endConnector) tuples, or an
+    existing ``<ssd:Connections>`` element, copied as it is (comments,
+    transformations and all)."""
+    root = etree.Element(_q("ssd", "SystemStructureDescription"), nsmap={"ssd": SSD, "ssc": SSC},
+                         version="1.0", name="topfuel",
+                         generationTool="topfuel.fmus.ssp (connectors generated from the component declarations)")
+    sys_el = etree.SubElement(root, _q("ssd", "System"), name=SYSTEM_NAME,
+                              description="top fuel dragster: four co-simulation units")
+    elements = etree.SubElement(sys_el, _q("ssd", "Elements"))
+    used = []
+    for iface, cls in system.items():
+        name = _fmu_name(iface, cls)
+        comp = etree.SubElement(elements, _q("ssd", "Component"), name=iface,
+                                type="application/x-fmu-sharedlibrary", source=f"resources/{name}.fmu",
+                                implementation="CoSimulation", description=cls.description or iface)
+        cons = etree.SubElement(comp, _q("ssd", "Connectors"))
+        for cname, kind, typ, unit, desc in connectors(cls):
+            con = etree.SubElement(cons, _q("ssd", "Connector"), name=cname, kind=kind, description=desc)
+            t = etree.SubElement(con, _q("ssc", typ))
+            if unit is not None:
+                t.set("unit", unit)
+                if unit not in used:
+                    used.append(unit)
+        bindings = etree.SubElement(comp, _q("ssd", "ParameterBindings"))
+        etree.SubElement(bindings, _q("ssd", "ParameterBinding"), source=f"parameters/{name}.ssv",
+                         description=f"parameter set {PARAMETER_SET}")
+    if isinstance(connections, etree._Element):
+        sys_el.append(copy.deepcopy(connections))
+    elif connections:
+        cons = etree.SubElement(sys_el, _q("ssd", "Connections"))
+        for se, sc, ee, ec in connections:
+            etree.SubElement(cons, _q("ssd", "Connection"), startElement=se, startConnector=sc,
+                             endElement=ee, endConnector=ec)
+    root.append(_units_element(_q("ssd", "Units"), used))
+    etree.SubElement(root, _q("ssd", "DefaultExperiment"), startTime=repr(START_TIME), stopTime=repr(STOP_TIME))
+    return etree.tostring(root, pretty_print=True, xml_declaration=True, encoding="UTF-8")
+
+
+def _parse(path: Path):
+    try:
+        return etree.parse(str(path), etree.XMLParser(remove_blank_text=True)).getroot()
+    except OSError:
+        raise InputError(f"{path}: no such file") from None
+    except etree.XMLSyntaxError as exc:
+        raise InputError(f"{path}: not valid XML: {exc}") from None
+
+
+def read_connections(ssd_path) -> list[tuple[str, str, str, str]]:
+    """The (startElement, startConnector, endElement, endConnector) list of an SSD."""
+    root = _parse(Path(ssd_path))
+    return [(c.get("startElement"), c.get("startConnector"), c.get("endElement"), c.get("endConnector"))
+            for c in root.iterfind("ssd:System/ssd:Connections/ssd:Connection", NS)]
+
+
+def connections_element(ssd_path):
+    """The ``<ssd:Connections>`` element of an SSD (None if it has none)."""
+    return _parse(Path(ssd_path)).find("ssd:System/ssd:Connections", NS)
+
+
+def read_connectors(ssd_path) -> dict[str, list[tuple]]:
+    """Element name -> [(name, kind, type, unit, description)] of an SSD."""
+    root = _parse(Path(ssd_path))
+    out = {}
+    for comp in root.iterfind("ssd:System/ssd:Elements/ssd:Component", NS):
+        rows = []
+        for con in comp.iterfind("ssd:Connectors/ssd:Connector", NS):
+            t = con[0]
+            rows.append((con.get("name"), con.get("kind"), etree.QName(t).localname, t.get("unit"),
+                         con.get("description")))
+        out[comp.get("name")] = rows
+    return out
+
+
+def check_connections(system: dict, connections) -> list[str]:
+    """Problems of a connection list: unknown endpoints, output->input,
+    unit or type mismatch, an input driven twice."""
+    problems, driven = [], {}
+    decl = {iface: {v.name: (kind, v) for kind, g in (("output", cls.OUTPUTS), ("input", cls.INPUTS)) for v in g}
+            for iface, cls in system.items()}
+    for se, sc, ee, ec in connections:
+        label = f"{se}.{sc} -> {ee}.{ec}"
+        a = decl.get(se, {}).get(sc)
+        b = decl.get(ee, {}).get(ec)
+        if se not in decl or ee not in decl:
+            problems.append(f"{label}: unknown element")
+            continue
+        if a is None or a[0] != "output":
+            problems.append(f"{label}: {se} has no output {sc!r}")
+        if b is None or b[0] != "input":
+            problems.append(f"{label}: {ee} has no input {ec!r}")
+        if a and b and (a[1].unit, a[1].type) != (b[1].unit, b[1].type):
+            problems.append(f"{label}: {a[1].type} [{a[1].unit}] connected to {b[1].type} [{b[1].unit}]")
+        if (ee, ec) in driven:
+            problems.append(f"{label}: {ee}.{ec} is already driven by {driven[(ee, ec)]}")
+        driven[(ee, ec)] = f"{se}.{sc}"
+    return problems
+
+
+def update_ssp(ssp_dir=None, connections=None, implementations=None) -> list[Path]:
+    """Regenerate ``ssp_dir``/SystemStructure.ssd (connectors from the
+    declarations; connections kept from the existing file, or ``connections``
+    when given) and complete the .ssv files (new parameters added at their
+    declared start values, removed ones dropped, other values kept)."""
+    ssp_dir = Path(ssp_dir) if ssp_dir is not None else SSP_DIR
+    system = system_components(implementations)
+    ssd = ssp_dir / SSD_NAME
+    if connections is None:
+        keep = connections_element(ssd) if ssd.exists() else None
+        listed = read_connections(ssd) if keep is not None else []
+    else:
+        keep = listed = list(connections)
+    problems = check_connections(system, listed)
+    if problems:
+        raise InputError(f"{ssd}: " + "; ".join(problems))
+    ssp_dir.mkdir(parents=True, exist_ok=True)
+    ssd.write_bytes(render_ssd(system, keep))
+    return [ssd] + write_parameter_sets({iface: {} for iface in system}, ssp_dir=ssp_dir, system=system)
+
+
+# -- SSV ----------------------------------------------------------------------------------
+def render_parameter_set(cls, values=None) -> bytes:
+    """The .ssv of ``cls``: every declared parameter with its value (from
+    ``values``: name -> (value, source), else the declared start and
+    ``Var.source``), unit, and source in ``description``."""
+    values = values or {}
+    root = etree.Element(_q("ssv", "ParameterSet"), nsmap={"ssv": SSV, "ssc": SSC}, version="1.0",
+                         name=PARAMETER_SET, description=f"{cls.name} ({cls.implementation}) parameters")
+    params = etree.SubElement(root, _q("ssv", "Parameters"))
+    used = []
+    for v in cls.PARAMETERS:
+        value, source = values.get(v.name, (v.start, v.source))
+        p = etree.SubElement(params, _q("ssv", "Parameter"), name=v.name, description=source)
+        if v.type == "Boolean":
+            etree.SubElement(p, _q("ssv", "Boolean"), value="true" if value else "false")
+        elif v.type == "Integer":
+            etree.SubElement(p, _q("ssv", "Integer"), value=str(int(value)))
+        else:
+            etree.SubElement(p, _q("ssv", "Real"), value=repr(float(value)), unit=v.unit)
+            if v.unit not in used:
+                used.append(v.unit)
+    if used:
+        root.append(_units_element(_q("ssv", "Units"), used))
+    return etree.tostring(root, pretty_print=True, xml_declaration=True, encoding="UTF-8")
+
+
+def read_parameter_set(path, cls=None) -> dict[str, tuple[float, str]]:
+    """name -> (value, source) of an .ssv; with ``cls``, every name must be a
+    declared parameter with the declared unit, and values are validated."""
+    path = Path(path)
+    root = _parse(path)
+    decl = {v.name: v for v in cls.PARAMETERS} if cls is not None else {}
+    out = {}
+    for p in root.iterfind("ssv:Parameters/ssv:Parameter", NS):
+        name, t = p.get("name"), p[0]
+        kind = etree.QName(t).localname
+        raw = t.get("value")
+        if kind == "Boolean":
+            value = raw in ("true", "1")
+        elif kind in ("Real", "Integer"):
+            try:
+                value = float(raw) if kind == "Real" else int(raw)
+            except (TypeError, ValueError):
+                raise InputError(f"{path}: parameter {name}: value {raw!r} is not a number") from None
+        else:
+            raise InputError(f"{path}: parameter {name}: unsupported type {kind}")
+        if cls is not None:
+            v = decl.get(name)
+            if v is None:
+                raise InputError(f"{path}: {cls.name} has no parameter {name!r}")
+            if kind == "Real" and t.get("unit") not in (None, v.unit):
+                raise InputError(f"{path}: parameter {name} has unit {t.get('unit')!r}, declared [{v.unit}]")
+            try:
+                v.check(value, cls.name)
+            except InputError as exc:
+                raise InputError(f"{path}: {exc}") from None
+        out[name] = (value, p.get("description") or "")
+    return out
+
+
+def write_parameter_sets(values_by_component, sources=None, ssp_dir=None, system=None) -> list[Path]:
+    """Overwrite chosen parameter values in ``ssp_dir/parameters/<FMU>.ssv``.
+
+    ``values_by_component``: ``{"RearTire": {"mu_peak_0": 3.1, ...}, ...}``;
+    ``sources``: where the new values come from, one string for all of them
+    or ``{"RearTire": {"mu_peak_0": "computed: ..."}}`` (required for every
+    overwritten value: the .ssv records each value's source).  Other
+    parameters keep their current .ssv value (declared start if none).
+    Values are validated (InputError naming component and parameter)."""
+    ssp_dir = Path(ssp_dir) if ssp_dir is not None else SSP_DIR
+    system = system or system_components()
+    written = []
+    for iface, new in values_by_component.items():
+        if iface not in system:
+            raise InputError(f"unknown component {iface!r} (known: {', '.join(system)})")
+        cls = system[iface]
+        decl = {v.name: v for v in cls.PARAMETERS}
+        path = ssp_dir / "parameters" / f"{_fmu_name(iface, cls)}.ssv"
+        current = {}
+        if path.exists():
+            current = {k: val for k, val in _read_lenient(path).items() if k in decl}
+        for name, value in new.items():
+            if name not in decl:
+                raise InputError(f"component {iface} has no parameter {name!r}")
+            src = sources if isinstance(sources, str) else (sources or {}).get(iface, {}).get(name)
+            if not src:
+                raise InputError(f"write_parameter_sets: no source given for {iface}.{name}")
+            value = decl[name].check(value, iface)
+            if not math.isfinite(value):  # pragma: no cover - check() refuses it
+                raise InputError(f"{iface}.{name} = {value} is not finite")
+            current[name] = (value, src)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_bytes(render_parameter_set(cls, current))
+        written.append(path)
+    return written
+
+
+def _read_lenient(path):
+    """An existing .ssv without declaration checks (parameters may have been renamed)."""
+    return read_parameter_set(path)
