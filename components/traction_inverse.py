@@ -53,8 +53,14 @@ def traction_demand(fit, chassis: Chassis, tire: RearTire, aero: Aerodynamics, n
             return [ax - a, az, alpha]
 
         q, info, ier, msg = fsolve(resid, guess, xtol=1e-10, full_output=True)
-        if ier != 1 and np.max(np.abs(info['fvec'])) > 1e-6:
-            raise ArithmeticError(f'quasi-static inverse did not converge at t = {t:.3f} s: {msg}')
+        if ier != 1 and np.max(np.abs(info["fvec"])) > 1e-6:
+            # no pitch equilibrium with the front tires loaded: they lift, so only
+            # the horizontal and vertical balances hold (theta kept from the last point)
+            th_fixed = guess[2]
+            q2, info, ier, msg = fsolve(lambda p: resid([p[0], p[1], th_fixed])[:2], guess[:2], xtol=1e-10, full_output=True)
+            if ier != 1 and np.max(np.abs(info["fvec"])) > 1e-6:
+                raise ArithmeticError(f"quasi-static inverse did not converge at t = {t:.3f} s: {msg.strip()}")
+            q = np.array([q2[0], q2[1], th_fixed])
         guess = q
         Fx, z, th = q
         N = tire._forces(v / z, v, z, 0.0)[2]

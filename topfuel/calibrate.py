@@ -1,0 +1,107 @@
+"""Fit the setup nobody publishes (fuel/timing schedule, clutch ramp) to a
+time slip, with the monolithic reference and scipy.optimize.least_squares.
+
+Also derives the rear tire's peak-traction table by the thesis' quasi-static
+inverse of the best-segment slip (5.3, Table 5.2), so that a calibration
+writes every computed value of the shipped parameter set.
+
+``topfuel calibrate [RACE] [--write]``: prints progress per solve and the
+fitted figures; ``--write`` stores the values into the ssp/parameters/*.ssv
+files (with their source), which is how the shipped defaults were made.
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from .components.engine_clutch import FUEL_KNOTS
+from .components.rear_tire import TRACTION_SPEEDS_MPH
+from .components.traction_inverse import peak_table
+from .errors import InputError
+from .orchestrator.ssp import load_system, update_ssv
+from .race import MPH
+from .reference import simulate_reference
+from .system import ComponentSystem
+
+FREE = [f"fuel_{i}" for i in range(len(FUEL_KNOTS))] + ["clutch_base", "clutch_lever", "lever_ramp_time"]
+LOWER = [0.3] * len(FUEL_KNOTS) + [500.0, 0.0, 0.3]
+UPPER = [2.0] * len(FUEL_KNOTS) + [8000.0, 15000.0, 5.0]
+#: residual scales: 5 ms per mark, 0.75 mph per trap (half the acceptance bands
+#: of the issue), and a small smoothness weight on the fuel schedule
+T_SCALE, V_SCALE, SMOOTH = 0.005, 0.75, 0.05
+
+
+def traction_peaks(race_name: str = "best-segments", ssd=None) -> dict[str, float]:
+    """mu_peak_<v> values by the quasi-static inverse, with the system's chassis/tire/aero."""
+    from .timeslip import fit, load_race
+
+    sysm = ComponentSystem(load_system(ssd))
+    peaks = peak_table(fit(load_race(race_name)), sysm.comp("Chassis"), sysm.comp("RearTire"), sysm.comp("Aerodynamics"))
+    return {f"mu_peak_{v}": p for v, p in zip(TRACTION_SPEEDS_MPH, peaks)}
+
+
+def calibrate(race_name: str = "quickest-2004", ssd=None, rtol: float = 1e-6, max_nfev: int = 40, progress=print):
+    from .timeslip import load_race
+
+    race = load_race(race_name)
+    marks = sorted(race.mark_times)
+    traps = sorted(race.trap_speeds_mph)
+    spec = load_system(ssd)
+    ec = spec.components["EngineClutch"].parameters
+    from .components.engine_clutch import EngineClutch
+    defaults = {v.name: v.start for v in EngineClutch.PARAMETERS}
+    x0 = np.array([ec.get(n, defaults[n]) for n in FREE])
+    peaks = traction_peaks(ssd=ssd)
+    count = [0]
+    t0 = time.perf_counter()
+
+    def residuals(xv):
+        count[0] += 1
+        params = {"EngineClutch": dict(zip(FREE, xv)), "RearTire": dict(peaks)}
+        res = simulate_reference(ssd, params=params, track_length=race.finish_ft, rtol=rtol, atol=rtol * 0.1)
+        ts = res.timeslip
+        r = []
+        for d in marks:
+            t = ts.times_s.get(str(int(d)))
+            r.append(((t if t is not None else 9.0) - race.mark_times[d]) / T_SCALE)
+        for d in traps:
+            v = ts.trap_mph.get(str(int(d)))
+            r.append(((v if v is not None else 0.0) - race.trap_speeds_mph[d]) / V_SCALE)
+        fuel = xv[:len(FUEL_KNOTS)]
+        r.extend(np.diff(fuel, 2) / SMOOTH)
+        et = ts.elapsed_time
+        progress(f"  solve {count[0]:4d}  {time.perf_counter() - t0:7.1f} s  ET {et if et is None else round(et, 4)}  "
+                 f"|r| {np.linalg.norm(r[:len(marks) + len(traps)]):.3f}")
+        return np.array(r)
+
+    sol = least_squares(residuals, x0, bounds=(LOWER, UPPER), x_scale=np.maximum(np.abs(x0), 0.1),
+                        diff_step=1e-3, max_nfev=max_nfev)
+    return dict(zip(FREE, sol.x)), peaks, sol, count[0]
+
+
+def add_arguments(p):
+    p.add_argument("race", nargs="?", default="quickest-2004", help="time slip to fit (name or .slip file)")
+    p.add_argument("--ssp", default=None, help="system .ssd (default: the shipped one)")
+    p.add_argument("--max-nfev", type=int, default=40, help="largest number of optimizer iterations")
+    p.add_argument("--write", action="store_true", help="write the fitted values into the system's .ssv files")
+
+
+def run(args) -> int:
+    print(f"calibrating fuel schedule and clutch to {args.race} (monolithic reference, rtol 1e-6)", flush=True)
+    values, peaks, sol, n = calibrate(args.race, args.ssp, max_nfev=args.max_nfev,
+                                      progress=lambda s: print(s, flush=True))
+    print(f"{n} solves, optimizer status {sol.status}: {sol.message}")
+    for k, v in {**values, **peaks}.items():
+        print(f"  {k:24s} {v:.6g}")
+    if args.write:
+        spec = load_system(args.ssp)
+        src = f"calibrated: topfuel calibrate on {args.race} (thesis Table 7.1)"
+        update_ssv(spec.components["EngineClutch"].parameter_files[0], {k: (v, src) for k, v in values.items()})
+        psrc = ("computed: quasi-static inverse of the best-segment time slip (thesis 5.3, Table 5.2) "
+                "by topfuel calibrate")
+        update_ssv(spec.components["RearTire"].parameter_files[0], {k: (v, psrc) for k, v in peaks.items()})
+        print("written to", ", ".join(str(spec.components[c].parameter_files[0]) for c in ("EngineClutch", "RearTire")))
+    return 0
