@@ -64,7 +64,7 @@ ALL = ["results.csv", "timeslip.json", "timeslip.txt", "events.csv", "distance.p
 def test_write_results_all_files(tmp_path):
     sig = synthetic()
     out = tmp_path / "run"
-    files = write_results(result(sig), out, title="synthetic", race="quickest-2004")
+    files = write_results(result(sig), out, title="synthetic", race="quickest-2004", dpi=40)
     assert sorted(p.name for p in files) == sorted(ALL)
     for name in ALL:
         assert (out / name).is_file() and (out / name).stat().st_size > 0, name
@@ -117,14 +117,14 @@ def test_race_clock_zero_at_stage():
 def test_missing_signals_and_no_race_skip_gracefully(tmp_path):
     sig = synthetic(n=200, drop=("RearTire.free_radius", "Chassis.axle_height", "EngineClutch.engine_power",
                                  "EngineClutch.drive_torque", "EngineClutch.clutch_power"))
-    files = write_results(result(sig), tmp_path, race=None)
+    files = write_results(result(sig), tmp_path, race=None, dpi=40)
     names = {p.name for p in files}
     assert "results.csv" in names and "distance.png" in names and "forces.png" in names
     assert "tire_radius.png" not in names and "drive_powers.png" not in names
     assert any(s.startswith("tire_radius.png") for s in files.skipped)
     assert any(s.startswith("drive_powers.png") for s in files.skipped)
     # a bad race name does not crash either
-    files = write_results(result(sig), tmp_path / "b", race="no-such-race")
+    files = write_results(result(sig), tmp_path / "b", race="no-such-race", dpi=40)
     assert any("no-such-race" in s for s in files.skipped)
     assert (tmp_path / "b" / "speed.png").is_file()
 
@@ -133,7 +133,7 @@ def test_no_stage_crossing(tmp_path):
     sig = synthetic(n=100)
     sig["Chassis.distance"] = 0.1 * sig["time"]       # never reaches 0.833 ft within 5 s
     res = SimpleNamespace(signals=sig, events=[], timeslip=None)
-    files = write_results(res, tmp_path)
+    files = write_results(res, tmp_path, dpi=40)
     names = {p.name for p in files}
     assert {"results.csv", "events.csv", "forces.png"} <= names
     assert "distance.png" not in names

@@ -226,19 +226,20 @@ def _figure(title: str, suptitle: str, ylabel: str, xlabel: str):
     return fig, ax
 
 
-def _save(fig, path: Path) -> Path:
+def _save(fig, path: Path, dpi: int) -> Path:
     for ax in fig.axes:
         if ax.get_legend_handles_labels()[0]:
             ax.legend(loc="best", fontsize=8)
     fig.tight_layout()
-    fig.savefig(path)
+    fig.savefig(path, dpi=dpi)
     return path
 
 
 class _Ctx:
     """What every plot needs: signals, the time axis, the recorded race."""
 
-    def __init__(self, signals, title, race_name, track_length):
+    def __init__(self, signals, title, race_name, track_length, dpi=100):
+        self.dpi = int(dpi)
         self.s = signals
         self.names = set(signals.dtype.names or ())
         self.title = title
@@ -300,7 +301,7 @@ def _plot_distance(c: _Ctx, path):
         ax.plot(tr, c.fit.distance(tr), "--", label=f"recorded ({c.race.title or c.race.name}, {c.fit.name} fit)")
         mt = c.race.mark_times
         ax.plot(list(mt.values()), list(mt.keys()), "o", label="time-slip marks")
-    return _save(fig, path)
+    return _save(fig, path, c.dpi)
 
 
 def _plot_speed(c: _Ctx, path):
@@ -318,7 +319,7 @@ def _plot_speed(c: _Ctx, path):
         if traps:
             ax.plot([c.race.time_at(d) for d in traps], list(traps.values()), "s",
                     label="trap speeds (66-ft averages)")
-    return _save(fig, path)
+    return _save(fig, path, c.dpi)
 
 
 def _plot_acceleration(c: _Ctx, path):
@@ -332,7 +333,7 @@ def _plot_acceleration(c: _Ctx, path):
         ax.plot(tr, c.fit.acceleration(tr) / G_FTS2, "--", label=f"recorded ({c.fit.name} fit)")
         mt = np.array(sorted(c.race.mark_times.values()))
         ax.plot(mt, c.fit.acceleration(mt) / G_FTS2, "o", label="fit at the marks")
-    return _save(fig, path)
+    return _save(fig, path, c.dpi)
 
 
 _FORCES = (("RearTire.traction", "traction"), ("Chassis.net_force", "resultant"), ("Aerodynamics.drag", "drag"))
@@ -348,7 +349,7 @@ def _plot_lines(c: _Ctx, path, title, ylabel, lines, need):
     missing = sorted({r for _, _, req in lines for r in req} - c.names)
     if missing:
         c.notes.append(f"{path.name}: drawn without {', '.join(missing)} (missing)")
-    return _save(fig, path)
+    return _save(fig, path, c.dpi)
 
 
 def _plot_forces(c: _Ctx, path):
@@ -403,10 +404,10 @@ def _plot_front_lift(c: _Ctx, path):
         h2, l2 = ax2.get_legend_handles_labels()
         ax2.legend(h1 + h2, l1 + l2, loc="best", fontsize=8)
         fig.tight_layout()
-        fig.savefig(path)
+        fig.savefig(path, dpi=c.dpi)
         return path
     c.notes.append(f"{path.name}: drawn without Chassis.front_normal_load (missing)")
-    return _save(fig, path)
+    return _save(fig, path, c.dpi)
 
 
 PLOTS: Dict[str, Callable] = {
@@ -442,11 +443,13 @@ def _clean_json(o):
 
 
 def write_results(res, out_dir, title: str = "topfuel simulation", race: Optional[str] = "quickest-2004",
-                  units: Optional[Mapping[str, str]] = None, csv_name: Optional[str] = CSV_NAME) -> Written:
+                  units: Optional[Mapping[str, str]] = None, csv_name: Optional[str] = CSV_NAME,
+                  dpi: int = 100) -> Written:
     """Write every result file of a run into ``out_dir`` (created); return the paths written
     (a ``Written`` list; ``.skipped`` holds a note for each file or plot not made and why).
 
     ``race``: shipped race name or time-slip path for the recorded curves (None: simulation only).
+    ``dpi``: resolution of the PNGs (8 x 5 in).
     ``csv_name=None``: the caller has streamed the CSV already (``CsvWriter``); it is not rewritten.
     """
     out = Path(out_dir)
@@ -494,7 +497,7 @@ def write_results(res, out_dir, title: str = "topfuel simulation", race: Optiona
         return written
     track_length = getattr(slip, "track_length", None)
     try:
-        ctx = _Ctx(signals, title, race, track_length)
+        ctx = _Ctx(signals, title, race, track_length, dpi)
     except Exception as exc:
         written.skipped.append(f"plots: {type(exc).__name__}: {exc}")
         return written
