@@ -17,6 +17,7 @@ COMMANDS = {
     "reference": ("topfuel.reference", "integrate the monolithic reference model of the race"),
     "calibrate": ("topfuel.calibrate", "fit the fuel schedule and clutch to a time slip"),
     "timeslip": ("topfuel.timeslip", "analyse a race time slip (thesis chapter 2)"),
+    "build": ("topfuel.build", "build the FMUs and the .ssp archive"),
 }
 
 

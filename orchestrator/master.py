@@ -1,0 +1,169 @@
+"""The fixed-step master algorithm: how steps are taken.
+
+* Gauss-Seidel (ordered; default order chassis first) or Jacobi.
+* Input hold of order 0 or 1.  With order 1 each input is a ramp over the
+  step: from units already stepped in this macro step it interpolates their
+  outputs between t and t+h (Gauss-Seidel); for the others it extrapolates
+  from the last two exchanges.  The ramp's slope goes to the unit through its
+  ``<input>_rate`` inputs.  A mode change of any unit (a discrete output such
+  as the clutch's ``locked`` flag changed) drops to order 0 for one step.
+* Multirate in time: ``launch_step`` during the first ``launch_duration``
+  seconds, then ``step``.  Time is counted in integer steps of each phase,
+  never by summing floats.
+* After every macro step the outputs are refreshed in the unit order with
+  the final inputs, so that direct-feedthrough outputs (traction on speed)
+  are consistent at the communication point.
+
+The execution loop calls observers (``observers``) after each exchange; it
+knows nothing about what they record.  No physics here.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from ..errors import InputError, SimulationError
+
+ALGORITHMS = ("gauss-seidel", "jacobi")
+DEFAULT_ORDER = ("Chassis", "Aerodynamics", "RearTire", "EngineClutch")
+#: outputs whose change marks a mode change (zero-order hold for one step)
+MODE_SIGNALS = ("locked",)
+
+
+@dataclass
+class MasterOptions:
+    step: float = 0.010
+    algorithm: str = "gauss-seidel"
+    hold: int = 1
+    launch_step: float = 0.001
+    launch_duration: float = 0.3
+    stop_time: float = 8.0
+    order: tuple = DEFAULT_ORDER
+
+    def check(self):
+        if self.algorithm not in ALGORITHMS:
+            raise InputError(f"--algorithm {self.algorithm!r}: use one of {', '.join(ALGORITHMS)}")
+        if self.hold not in (0, 1):
+            raise InputError(f"--hold {self.hold}: use 0 or 1")
+        for name in ("step", "launch_step", "stop_time"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise InputError(f"--{name.replace('_', '-')} {v}: must be a positive number of seconds")
+        if not (math.isfinite(self.launch_duration) and self.launch_duration >= 0):
+            raise InputError(f"--launch-duration {self.launch_duration}: must be >= 0 s")
+
+
+def step_times(opt: MasterOptions):
+    """Yield (t, h) of every macro step: integer counts in each phase."""
+    n_launch = int(round(min(opt.launch_duration, opt.stop_time) / opt.launch_step)) if opt.launch_step < opt.step else 0
+    t_switch = n_launch * opt.launch_step
+    for k in range(n_launch):
+        yield k * opt.launch_step, opt.launch_step
+    n_main = int(math.ceil((opt.stop_time - t_switch) / opt.step - 1e-9))
+    for k in range(n_main):
+        yield t_switch + k * opt.step, opt.step
+
+
+class Master:
+    """Couples units by the system's connections with a fixed-step algorithm."""
+
+    def __init__(self, units: dict, connections, options: MasterOptions):
+        options.check()
+        self.opt = options
+        names = list(units)
+        order = [n for n in options.order if n in units] + [n for n in names if n not in options.order]
+        self.units = [units[n] for n in order]
+        self.names = order
+        idx = {n: i for i, n in enumerate(order)}
+        # per destination unit: list of (input slot, source unit, source output slot)
+        self.feeds = [[] for _ in order]
+        for c in connections:
+            si, di = idx[c.start_element], idx[c.end_element]
+            so = self.units[si].outputs.index(c.start_connector)
+            dn = self.units[di].inputs.index(c.end_connector)
+            self.feeds[di].append((dn, si, so))
+        self.mode_slots = [[k for k, n in enumerate(u.outputs) if n in MODE_SIGNALS] for u in self.units]
+        self.y = [None] * len(order)          # outputs at the current communication point
+        self.y_prev = None                    # outputs at the previous communication point
+        self.h_prev = None
+        self.u = [list(map(float, getattr(u, "_u", [0.0] * len(u.inputs)))) for u in self.units]
+
+    # -- initialization ----------------------------------------------------------------
+    def exchange(self, t):
+        """Set every unit's inputs from the others' current outputs and refresh outputs (GS order)."""
+        for i, unit in enumerate(self.units):
+            ui = self.u[i]
+            for dn, si, so in self.feeds[i]:
+                if self.y[si] is not None:
+                    ui[dn] = self.y[si][so]
+            unit.set_inputs(ui, None)
+            self.y[i] = list(unit.get_outputs())
+
+    def initialize(self, t0=0.0):
+        for unit in self.units:
+            if hasattr(unit, "exit_initialization"):
+                unit.initialize(t0, self.opt.stop_time)
+        self.y = [list(unit.get_outputs()) for unit in self.units]
+        for _ in range(3):           # fixed point of the initial exchange (static equilibrium)
+            self.exchange(t0)
+        for unit in self.units:
+            if hasattr(unit, "exit_initialization"):
+                unit.exit_initialization()
+            else:
+                unit.initialize(t0)
+        self.y = [list(unit.get_outputs()) for unit in self.units]
+        self.exchange(t0)
+        self.exchange(t0)
+
+    # -- one macro step ------------------------------------------------------------------
+    def step(self, t, h, foh: bool):
+        gs = self.opt.algorithm == "gauss-seidel"
+        y_old = [list(y) for y in self.y]
+        y_prev, h_prev = self.y_prev, self.h_prev
+        y_new = [None] * len(self.units)
+        for i, unit in enumerate(self.units):
+            ui = self.u[i]
+            rates = [0.0] * len(ui) if foh else None
+            for dn, si, so in self.feeds[i]:
+                if gs and y_new[si] is not None:
+                    if foh:
+                        ui[dn] = y_old[si][so]
+                        rates[dn] = (y_new[si][so] - y_old[si][so]) / h
+                    else:
+                        ui[dn] = y_new[si][so]
+                else:
+                    ui[dn] = y_old[si][so]
+                    if foh and y_prev is not None:
+                        rates[dn] = (y_old[si][so] - y_prev[si][so]) / h_prev
+            unit.set_inputs(ui, rates)
+            unit.do_step(t, h)
+            y_new[i] = list(unit.get_outputs())
+        self.y = y_new
+        self.y_prev, self.h_prev = y_old, h
+        # refresh direct-feedthrough outputs with the final inputs at t + h
+        self.exchange(t + h)
+        return any(self.y[i][k] != y_old[i][k] for i, slots in enumerate(self.mode_slots) for k in slots)
+
+    def run(self, observers=()):
+        """The execution loop: step, notify observers, stop when one asks to."""
+        for ob in observers:
+            ob.start(self)
+        t_end = 0.0
+        mode_changed = False
+        try:
+            for ob in observers:
+                ob.observe(0.0, self)
+            for t, h in step_times(self.opt):
+                foh = self.opt.hold == 1 and not mode_changed and self.y_prev is not None
+                mode_changed = self.step(t, h, foh)
+                t_end = t + h
+                if any([ob.observe(t_end, self) for ob in observers]):
+                    break
+        finally:
+            for ob in observers:
+                ob.finish(t_end, self)
+        return t_end
+
+    def terminate(self):
+        for unit in self.units:
+            unit.terminate()

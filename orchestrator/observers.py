@@ -1,0 +1,137 @@
+"""Observers: what is recorded and detected during a run (no physics, no stepping).
+
+``observe(t, master)`` is called after every exchange with the time the
+current outputs belong to; returning True asks the loop to stop.
+"""
+from __future__ import annotations
+
+import time as _time
+
+import numpy as np
+
+from ..race import STAGE_FT
+
+
+class Observer:
+    def start(self, master):
+        pass
+
+    def observe(self, t, master) -> bool:
+        return False
+
+    def finish(self, t, master):
+        pass
+
+
+class Recorder(Observer):
+    """Every output of every unit at every communication point; streams rows to
+    ``csv_path`` in batches (so a failure keeps what was computed) and keeps them
+    in memory for the time slip.  Column names are 'Unit.output'."""
+
+    def __init__(self, csv_path=None, units_of=None, batch=200):
+        self.csv_path, self.units_of, self.batch = csv_path, units_of or {}, batch
+        self.rows, self._pending, self._writer = [], [], None
+
+    def start(self, master):
+        self.names = [f"{n}.{o}" for n, u in zip(master.names, master.units) for o in u.outputs]
+        if self.csv_path is not None:
+            from ..results import CsvWriter
+            self._writer = CsvWriter(self.csv_path, ["time"] + self.names, flush_every=1)
+
+    def observe(self, t, master):
+        row = [t]
+        for y in master.y:
+            row.extend(y)
+        self.rows.append(row)
+        if self._writer is not None:
+            self._pending.append(row)
+            if len(self._pending) >= self.batch:
+                self.flush()
+        return False
+
+    def flush(self):
+        if self._writer is not None and self._pending:
+            self._writer.write_rows(self._pending)
+            self._pending = []
+
+    def finish(self, t, master):
+        self.flush()
+        if self._writer is not None:
+            self._writer.close()
+
+    def signals(self) -> np.ndarray:
+        dtype = [("time", "f8")] + [(n, "f8") for n in self.names]
+        arr = np.zeros(len(self.rows), dtype=dtype)
+        if self.rows:
+            data = np.asarray(self.rows, dtype=float)
+            for i, (n, _) in enumerate(dtype):
+                arr[n] = data[:, i]
+        return arr
+
+
+class Crossings(Observer):
+    """Times the front tires reach each distance moved (stage beam, every timing
+    point, the finish), interpolated linearly between communication points;
+    stops the run one step after the finish line."""
+
+    def __init__(self, distances, finish, signal=("Chassis", "distance")):
+        self.targets = sorted(distances)
+        self.finish_distance, self.signal = finish, signal
+        self.times: dict[float, float] = {}
+        self._last = None
+
+    def start(self, master):
+        ui = master.names.index(self.signal[0])
+        self._slot = (ui, master.units[ui].outputs.index(self.signal[1]))
+
+    def observe(self, t, master):
+        d = master.y[self._slot[0]][self._slot[1]]
+        if self._last is not None:
+            t0, d0 = self._last
+            for x in self.targets:
+                if x not in self.times and d0 < x <= d:
+                    self.times[x] = t0 + (x - d0) * (t - t0) / (d - d0)
+        self._last = (t, d)
+        return self.finish_distance in self.times
+
+
+class ModeEvents(Observer):
+    """Records changes of mode signals (clutch lock/unlock) as events."""
+
+    def __init__(self, signals=(("EngineClutch", "locked"),)):
+        self.signals, self.events = signals, []
+
+    def start(self, master):
+        self._slots = []
+        for cname, out in self.signals:
+            if cname in master.names:
+                ui = master.names.index(cname)
+                if out in master.units[ui].outputs:
+                    self._slots.append((cname, out, ui, master.units[ui].outputs.index(out)))
+        self._last = {}
+
+    def observe(self, t, master):
+        for cname, out, ui, k in self._slots:
+            v = master.y[ui][k]
+            if (cname, out) in self._last and v != self._last[(cname, out)]:
+                self.events.append((t, f"{cname}.{out} -> {v:g}"))
+            self._last[(cname, out)] = v
+        return False
+
+
+class Progress(Observer):
+    """Prints progress every ``every`` seconds of wall time (long runs)."""
+
+    def __init__(self, every=2.0, stream=None):
+        import sys
+        self.every, self.stream = every, stream or sys.stderr
+
+    def start(self, master):
+        self._t0 = self._next = _time.perf_counter()
+
+    def observe(self, t, master):
+        now = _time.perf_counter()
+        if now >= self._next + self.every:
+            self._next = now
+            print(f"  t = {t:6.3f} s simulated, {now - self._t0:6.1f} s wall", file=self.stream, flush=True)
+        return False

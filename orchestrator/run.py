@@ -1,0 +1,178 @@
+"""Running a system: load (``ssp``), check interfaces, instantiate units,
+step (``master``), observe (``observers``), and report the time slip.
+
+Python API: ``simulate(ssp=None, options=MasterOptions(), ...) -> RunResult``.
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+import time as _time
+from pathlib import Path
+
+from ..errors import InputError, SimulationError
+from ..race import STAGE_FT, build_timeslip, timing_points
+from ..reference import RunResult
+from .master import Master, MasterOptions
+from .observers import Crossings, ModeEvents, Progress, Recorder
+from .ssp import SystemSpec, load_system
+
+
+def _source_hash() -> str:
+    root = Path(__file__).resolve().parents[1]
+    h = hashlib.sha1()
+    for folder in ("components", "fmus"):
+        for p in sorted((root / folder).rglob("*")):
+            if p.suffix in (".py", ".tmpl", ".txt") or p.parent.name == "templates":
+                if p.is_file():
+                    h.update(p.name.encode())
+                    h.update(p.read_bytes())
+    return h.hexdigest()[:12]
+
+
+def fmu_cache(implementations=None) -> Path:
+    """FMUs built from this source tree, cached by its content hash
+    (``$TOPFUEL_CACHE`` or ~/.cache/topfuel)."""
+    from ..fmus.build import build_fmus
+
+    base = Path(os.environ.get("TOPFUEL_CACHE", Path.home() / ".cache" / "topfuel"))
+    d = base / f"fmus-{_source_hash()}"
+    marker = d / ".complete"
+    if not marker.exists():
+        d.mkdir(parents=True, exist_ok=True)
+        build_fmus(d)
+        marker.write_text("ok\n")
+    return d
+
+
+def check_interfaces(spec: SystemSpec, fmus: dict[str, Path]) -> None:
+    """Compare every FMU's modelDescription with the system's connectors and
+    connections (name, causality, variability, type, unit); raise one
+    InputError listing every mismatch."""
+    from fmpy import read_model_description
+
+    problems = []
+    for name, cs in spec.components.items():
+        path = fmus[name]
+        if not path.exists():
+            problems.append(f"component {name}: FMU {path} not found (SSD source {cs.source_text!r})")
+            continue
+        try:
+            md = read_model_description(str(path))
+        except Exception as exc:
+            problems.append(f"component {name}: {path.name}: unreadable modelDescription: {exc}")
+            continue
+        if md.coSimulation is None:
+            problems.append(f"component {name}: {path.name} is not a co-simulation FMU")
+        vars_ = {v.name: v for v in md.modelVariables}
+        for con in cs.connectors.values():
+            v = vars_.get(con.name)
+            if v is None:
+                problems.append(f"component {name}: {path.name} has no variable {con.name!r} (connector kind {con.kind})")
+                continue
+            if con.kind in ("input", "output", "parameter") and v.causality != con.kind:
+                problems.append(f"component {name}.{con.name}: causality {v.causality} in the FMU, {con.kind} in the SSD")
+            if con.kind in ("input", "output") and v.variability not in ("continuous", "discrete"):
+                problems.append(f"component {name}.{con.name}: variability {v.variability} cannot be connected")
+            if v.type != con.type:
+                problems.append(f"component {name}.{con.name}: type {v.type} in the FMU, {con.type} in the SSD")
+            fu = getattr(v, "unit", None) or (v.declaredType.unit if getattr(v, "declaredType", None) is not None else None)
+            if con.unit and fu != con.unit:
+                problems.append(f"component {name}.{con.name}: unit {fu!r} in the FMU, {con.unit!r} in the SSD")
+        for pname in cs.parameters:
+            v = vars_.get(pname)
+            if v is None or v.causality != "parameter":
+                src = cs.parameter_files[0] if cs.parameter_files else "SSD"
+                problems.append(f"{src}: component {name} ({path.name}) has no parameter {pname!r}")
+    for c in spec.connections:
+        a = spec.components[c.start_element].connectors[c.start_connector]
+        b = spec.components[c.end_element].connectors[c.end_connector]
+        if a.kind != "output" or b.kind != "input":
+            problems.append(f"connection {c}: must go from an output to an input ({a.kind} -> {b.kind})")
+        if a.type != b.type:
+            problems.append(f"connection {c}: type {a.type} -> {b.type}")
+        if a.unit != b.unit:
+            problems.append(f"connection {c}: unit {a.unit!r} -> {b.unit!r}")
+    if problems:
+        head = f"{spec.path}: {len(problems)} interface mismatch{'es' if len(problems) > 1 else ''}"
+        raise InputError(head + ":\n  " + "\n  ".join(problems))
+
+
+def simulate(ssp=None, options: MasterOptions | None = None, params: dict | None = None,
+             fmu_overrides: dict | None = None, use: dict | None = None, track_length: float = 1320.0,
+             out_dir=None, in_process: bool = False, progress: bool = False, logger=None) -> RunResult:
+    """Co-simulate the race.  ``params``: {"Component": {"name": value}} over the .ssv values;
+    ``fmu_overrides``: {"Component": path to another FMU}; ``use``: {"Component": implementation};
+    ``in_process``: step the component objects directly (no FMI) with the same master."""
+    options = options or MasterOptions()
+    options.check()
+    wall0 = _time.perf_counter()
+    spec = load_system(ssp)
+    params = params or {}
+    for cname in list(params) + list(fmu_overrides or {}) + list(use or {}):
+        if cname not in spec.components:
+            raise InputError(f"the system {spec.path} has no component {cname!r} (has {', '.join(spec.components)})")
+    out = Path(out_dir) if out_dir else None
+    if out:
+        out.mkdir(parents=True, exist_ok=True)
+    units = {}
+    try:
+        if in_process:
+            from ..system import ComponentSystem
+            from .units import ComponentUnit
+            cs = ComponentSystem(spec, overrides=params, use=use)
+            units = {n: ComponentUnit(n, c) for n, c in zip(cs.names, cs.comps)}
+        else:
+            from ..fmus.build import fmu_name
+            from .units import FMUUnit
+            fmus = {}
+            cache = None
+            for n, cs in spec.components.items():
+                if fmu_overrides and n in fmu_overrides:
+                    fmus[n] = Path(fmu_overrides[n])
+                elif use and n in use:
+                    cache = cache or fmu_cache()
+                    fmus[n] = cache / f"{fmu_name(cs.interface[0], use[n])}.fmu"
+                elif cs.source is not None and cs.source.exists():
+                    fmus[n] = cs.source
+                else:
+                    cache = cache or fmu_cache()
+                    fmus[n] = cache / Path(cs.source_text).name
+            check_interfaces(spec, fmus)
+            for n, cs in spec.components.items():
+                p = dict(cs.parameters)
+                p.update(params.get(n, {}))
+                units[n] = FMUUnit(n, fmus[n], p, logger=logger)
+        master = Master(units, spec.connections, options)
+        master.initialize(0.0)
+        marks = [STAGE_FT] + [STAGE_FT + d for d in timing_points(track_length)]
+        rec = Recorder(out / "results.csv" if out else None)
+        cross = Crossings(marks, STAGE_FT + track_length)
+        modes = ModeEvents()
+        observers = [rec, cross, modes] + ([Progress()] if progress else [])
+        failure = None
+        try:
+            master.run(observers)
+        except SimulationError as exc:
+            failure = exc
+        except KeyboardInterrupt:
+            t_last = rec.rows[-1][0] if rec.rows else 0.0
+            failure = SimulationError(f"interrupted at t = {t_last:.4f} s")
+            failure.exit_code = 130
+        signals = rec.signals()
+        problems = [str(failure)] if failure else []
+        slip = build_timeslip(cross.times, track_length, signals, problems)
+        res = RunResult(signals, modes.events, slip, _time.perf_counter() - wall0,
+                        {"algorithm": options.algorithm, "hold": options.hold, "step": options.step,
+                         "launch_step": options.launch_step, "launch_duration": options.launch_duration,
+                         "in_process": in_process})
+        if out:
+            from ..results import write_results
+            write_results(res, out, title=f"co-simulation ({options.algorithm}, hold {options.hold})", csv_name=None)
+        if failure:
+            failure.result = res
+            raise failure
+        return res
+    finally:
+        for u in units.values():
+            u.terminate()
