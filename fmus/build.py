@@ -55,12 +55,23 @@ def _keys(components) -> list[tuple[str, str]]:
 
 
 # -- the bundled package -----------------------------------------------------------------
-def _bundle(dest: Path) -> Path:
+def package_name(name: str) -> str:
+    """Name of the bundled copy of the topfuel subset in an FMU."""
+    return module_name(name) + "_lib"
+
+
+def _bundle(dest: Path, pkg_name: str) -> Path:
     """Copy topfuel/{__init__,errors}.py, topfuel/components/*.py and
-    topfuel/fmus/{__init__,slave}.py into ``dest/topfuel``."""
+    topfuel/fmus/{__init__,slave}.py into ``dest/<pkg_name>``.
+
+    The copy has a name unique to the FMU (not ``topfuel``): all pythonfmu
+    FMUs in a process share one ``sys.modules``, so a bundled ``topfuel``
+    would resolve to whichever FMU (or installed package) was imported
+    first, and to nothing once that FMU's unzip folder is deleted
+    (measured with fmpy.simulate_fmu).  Everything in it imports relatively."""
     import topfuel
 
-    pkg = dest / "topfuel"
+    pkg = dest / pkg_name
     (pkg / "components").mkdir(parents=True)
     (pkg / "fmus").mkdir()
     top = Path(topfuel.__file__).parent
@@ -148,6 +159,10 @@ def _rewrite_zip(path: Path, name: str, data: bytes) -> None:
 
 
 # -- FMUs ----------------------------------------------------------------------------------
+def _bundled_module(module: str, pkg: str) -> str:
+    return pkg + module[len("topfuel"):] if module.startswith("topfuel.") else module
+
+
 def build_fmu(out_dir, interface: str, implementation: str = "baseline", *,
               component_class=None, extra_files=()) -> Path:
     """Build ``out_dir/<fmu_name>.fmu`` for one registry entry.
@@ -166,15 +181,17 @@ def build_fmu(out_dir, interface: str, implementation: str = "baseline", *,
         script = tmp / f"{mod}.py"
         script.write_text(Template(TEMPLATE.read_text()).substitute(
             fmu_name=name, interface=interface, implementation=implementation,
-            class_path=f"{cls.__module__}:{cls.__name__}", module=cls.__module__, class_name=cls.__name__))
-        pkg = _bundle(tmp / "bundle")
+            class_path=f"{cls.__module__}:{cls.__name__}", pkg=package_name(name),
+            module=_bundled_module(cls.__module__, package_name(name)), class_name=cls.__name__))
+        pkg = _bundle(tmp, package_name(name))
         saved_path = list(sys.path)
         try:
             fmu = FmuBuilder.build_FMU(script, dest=out_dir / f"{name}.fmu",
                                        project_files=[pkg, *map(Path, extra_files)])
         finally:
             sys.path[:] = saved_path
-            sys.modules.pop(mod, None)
+            for m in [m for m in sys.modules if m == mod or m.split(".")[0] == pkg.name]:
+                del sys.modules[m]
     fmu = Path(fmu)
     with zipfile.ZipFile(fmu) as zf:
         md = zf.read("modelDescription.xml")

@@ -1,0 +1,29 @@
+"""Shared fixtures: the FMUs are built once per test session."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+HERE = Path(__file__).resolve().parent
+
+
+@pytest.fixture(scope="session")
+def fmu_dir(tmp_path_factory):
+    """All registry FMUs, built from the source tree into a fresh folder."""
+    from topfuel.fmus.build import build_fmus
+
+    out = tmp_path_factory.mktemp("fmus")
+    paths = build_fmus(out)
+    assert paths, "no FMU built"
+    return out
+
+
+@pytest.fixture(scope="session")
+def toy_fmu(tmp_path_factory):
+    """An FMU of tests/fmu_toy.py:Toy (wrapper mechanics without the physics)."""
+    from fmu_toy import Toy
+    from topfuel.fmus.build import build_fmu
+
+    out = tmp_path_factory.mktemp("toy")
+    return build_fmu(out, "Toy", component_class=Toy, extra_files=[HERE / "fmu_toy.py"])
