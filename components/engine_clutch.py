@@ -38,8 +38,10 @@ _FUEL_SOURCE = "calibrated: topfuel calibrate on thesis Table 7.1 (MODEL_NOTES: 
 class EngineClutch(Component):
     name = "EngineClutch"
     description = "8000 hp engine with fuel/timing schedule, launch torque, rev limiter, and a timer/centrifugal slipping clutch"
-    integrator = "rk4"
-    max_internal_step = 2.5e-3        # MODEL_NOTES: RK4 <= 2.5 ms for the engine-clutch
+    # the rev limiter makes the slipping engine stiff (dT/dw / I_e ~ -1000 1/s): RK4 at 2.5 ms
+    # sits on its stability limit and rings; the L-stable SDIRK2 settles on the limiter instead
+    integrator = "sdirk2"
+    max_internal_step = 2.5e-3
 
     PARAMETERS = (
         P("power_rated", "ft.lbf/s", 8000.0 * HP, "rated engine power (8000 hp)", "thesis 3.4, Fig. 3.5", positive=True),
@@ -152,7 +154,8 @@ class EngineClutch(Component):
 
     def update_mode(self, t, x, u):
         if self.mode == 0:
-            if x[0] - u[0] <= 0.0:
+            # slip reached zero (a relative tolerance catches the crossing an event locator lands on)
+            if x[0] - u[0] <= 1e-9 * max(1.0, abs(u[0])):
                 self.mode = 1
                 return np.array([u[0]]), True
             return x, False

@@ -85,8 +85,7 @@ def advance(component, t: float, h: float, x: np.ndarray, u, substeps: int | Non
         f = lambda tt, xx: component.derivatives(tt, xx, u(tt))
     else:
         f = lambda tt, xx: component.derivatives(tt, xx, u)
-    if component.integrator == "sdirk2":
-        n = substeps or 1
-        return sdirk2(f, t, h, x, n)
     n = substeps or max(1, math.ceil(h / component.max_internal_step - 1e-9))
+    if component.integrator == "sdirk2":
+        return sdirk2(f, t, h, x, n)
     return rk4(f, t, h, x, n)

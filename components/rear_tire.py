@@ -75,6 +75,7 @@ class RearTire(Component):
     name = "RearTire"
     description = "Rear tires, wheels, axle and drive-train rotation with variable radius, stiffness and inertia"
     integrator = "sdirk2"      # stiff slip mode: eigenvalues to -2e4 1/s at launch (MODEL_NOTES)
+    max_internal_step = 1.0    # one SDIRK2 step per macro step (MODEL_NOTES: enough, and damps the wheel mode)
 
     PARAMETERS = (
         P("r_rim", "ft", 2.0 / 3.0, "rim radius r1", "thesis Table 6.1", positive=True),
@@ -100,6 +101,8 @@ class RearTire(Component):
           for v, pk in zip(TRACTION_SPEEDS_MPH, _PEAK_DEFAULTS)),
         P("traction_scale", "1", 1.17, "multiplier on the peak traction ratios (track grip)",
           "estimated: MODEL_NOTES, the race needs ~17% above the quasi-static inverse", positive=True, tunable=True),
+        P("load_offset_factor", "1", 1.0 / 3.0, "load offset as a fraction of the half contact length (a = f b)",
+          "thesis eq. 5.16: triangular contact pressure, a = b/3 (0: symmetric pressure, no rolling resistance)", min=0.0, max=1.0),
         P("slip_peak", "1", 0.10, "slip ratio at peak traction",
           "estimated: Fig. 5.11 lost in OCR; typical of drag slicks", positive=True, max=0.99),
         P("ratio_at_slip_one", "1", 0.60, "traction at s = 1 as a fraction of the peak", "thesis 5.3", min=0.0, max=1.0),
@@ -163,7 +166,7 @@ class RearTire(Component):
         if N < 0.0 or h >= r3:
             N = 0.0
         b = np.sqrt(max(r3 * r3 - h * h, 0.0))                                  # half contact length
-        a = b / 3.0                                                             # 5.16
+        a = p.load_offset_factor * b                                            # 5.16: b/3
         slip = (omega * h - v) / max(abs(v), p.slip_speed_eps)                  # 5.17
         mu = traction_ratio(slip, v, self._peaks, p.slip_peak, p.ratio_at_slip_one)
         return r3, k, N, a, slip, mu, mu * N

@@ -91,16 +91,28 @@ class FMUUnit:
             if v is None or v.causality != "parameter":
                 raise InputError(f"component {name} ({self.path.name}): the FMU has no parameter {pname!r}")
         self._params = parameters
-        self._messages = []
+        self._messages, self._errors = [], []
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=str(self._dir),
                              modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
         self._logger = logger
-        self.fmu.instantiate(loggingOn=True, callbacks=None, logMessage=self._log)
+        from fmpy.fmi2 import (fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2CallbackAllocateMemoryTYPE,
+                               fmi2CallbackFreeMemoryTYPE, calloc, free)
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(self._log)
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        self._callbacks = cb                  # keep alive as long as the instance
+        try:
+            self.fmu.instantiate(loggingOn=True, callbacks=cb)
+        except Exception:
+            raise SimulationError(f"component {name}: {self.path}: instantiation failed: {self.last_message()}") from None
         self._rates_zero = [0.0] * len(self.inputs)
 
-    def _log(self, component_environment, instance_name, status, category, message):
+    def _log(self, component_environment, instance_name, status, category, message, *args):
         msg = message.decode(errors="replace") if isinstance(message, bytes) else str(message)
         self._messages.append(msg)
+        if status >= 3:                         # fmi2Error / fmi2Fatal
+            self._errors.append(msg)
         if self._logger is not None and status > 0:
             self._logger(f"{self.name}: {msg}")
 
@@ -108,7 +120,7 @@ class FMUUnit:
         return self._messages[-1] if self._messages else "no message logged"
 
     def initialize(self, t0, stop_time=None):
-        from fmpy.fmi2 import FMICallException
+        from fmpy.fmi1 import FMICallException
 
         f = self.fmu
         try:
@@ -122,12 +134,15 @@ class FMUUnit:
             raise SimulationError(f"component {self.name}: initialization failed: {self.last_message()}") from None
 
     def exit_initialization(self):
-        from fmpy.fmi2 import FMICallException
+        from fmpy.fmi1 import FMICallException
 
         try:
             self.fmu.exitInitializationMode()
         except FMICallException:
             raise SimulationError(f"component {self.name}: initialization failed: {self.last_message()}") from None
+        if self._errors:
+            # pythonfmu 0.7.0 cannot return fmi2Error here: the FMU logs the error instead
+            raise InputError(f"component {self.name} ({self.path.name}): {self._errors[0].strip().splitlines()[0]}")
 
     def set_inputs(self, values, rates=None):
         f = self.fmu
@@ -136,7 +151,7 @@ class FMUUnit:
             f.setReal(self._vr_rate, self._rates_zero if rates is None else rates)
 
     def do_step(self, t, h):
-        from fmpy.fmi2 import FMICallException
+        from fmpy.fmi1 import FMICallException
 
         try:
             self.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=h)

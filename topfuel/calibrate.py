@@ -20,7 +20,7 @@ from scipy.optimize import least_squares
 from .components.engine_clutch import FUEL_KNOTS
 from .components.rear_tire import TRACTION_SPEEDS_MPH
 from .components.traction_inverse import peak_table
-from .errors import InputError
+from .errors import InputError, SimulationError
 from .orchestrator.ssp import load_system, update_ssv
 from .race import MPH
 from .reference import simulate_reference
@@ -47,7 +47,8 @@ def calibrate(race_name: str = "quickest-2004", ssd=None, rtol: float = 1e-6, ma
     from .timeslip import load_race
 
     race = load_race(race_name)
-    marks = sorted(race.mark_times)
+    from .race import beams
+    marks = [d for d in sorted(race.mark_times) if d in beams(race.finish_ft)]
     traps = sorted(race.trap_speeds_mph)
     spec = load_system(ssd)
     ec = spec.components["EngineClutch"].parameters
@@ -56,12 +57,18 @@ def calibrate(race_name: str = "quickest-2004", ssd=None, rtol: float = 1e-6, ma
     x0 = np.array([ec.get(n, defaults[n]) for n in FREE])
     peaks = traction_peaks(ssd=ssd)
     count = [0]
+    best = [np.inf, x0]
     t0 = time.perf_counter()
 
     def residuals(xv):
         count[0] += 1
         params = {"EngineClutch": dict(zip(FREE, xv)), "RearTire": dict(peaks)}
-        res = simulate_reference(ssd, params=params, track_length=race.finish_ft, rtol=rtol, atol=rtol * 0.1)
+        try:
+            res = simulate_reference(ssd, params=params, track_length=race.finish_ft, rtol=rtol, atol=rtol * 0.1)
+        except SimulationError:
+            # LSODA gave up on this setup: the stiffer-safe Radau decides
+            res = simulate_reference(ssd, params=params, track_length=race.finish_ft, rtol=rtol, atol=rtol * 0.1,
+                                     method="Radau")
         ts = res.timeslip
         r = []
         for d in marks:
@@ -73,13 +80,16 @@ def calibrate(race_name: str = "quickest-2004", ssd=None, rtol: float = 1e-6, ma
         fuel = xv[:len(FUEL_KNOTS)]
         r.extend(np.diff(fuel, 2) / SMOOTH)
         et = ts.elapsed_time
+        cost = float(np.sum(np.square(r)))
+        if cost < best[0]:
+            best[0], best[1] = cost, np.array(xv)
         progress(f"  solve {count[0]:4d}  {time.perf_counter() - t0:7.1f} s  ET {et if et is None else round(et, 4)}  "
                  f"|r| {np.linalg.norm(r[:len(marks) + len(traps)]):.3f}")
         return np.array(r)
 
     sol = least_squares(residuals, x0, bounds=(LOWER, UPPER), x_scale=np.maximum(np.abs(x0), 0.1),
                         diff_step=1e-3, max_nfev=max_nfev)
-    return dict(zip(FREE, sol.x)), peaks, sol, count[0]
+    return dict(zip(FREE, best[1])), peaks, sol, count[0]
 
 
 def add_arguments(p):

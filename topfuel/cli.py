@@ -55,5 +55,5 @@ def main(argv=None) -> None:
     os._exit(code)
 
 
-if __name__ == "__main__":
+if __name__ == "__main__":  # python -m topfuel.cli
     main()

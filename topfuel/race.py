@@ -43,7 +43,7 @@ def timing_points(track_length: float = 1320.0) -> tuple[float, ...]:
 def crossing_time(t: np.ndarray, d: np.ndarray, target: float) -> float | None:
     """First time the sampled distance d(t) reaches ``target``, by linear
     interpolation between the two samples around the crossing."""
-    idx = np.nonzero(d >= target)[0]
+    idx = np.nonzero(d >= target - 1e-9)[0]   # the last sample may sit on the line (terminal event)
     if idx.size == 0:
         return None
     i = int(idx[0])

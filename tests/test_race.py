@@ -1,0 +1,127 @@
+"""Monolithic reference and co-simulation of the shipped race, end to end, and bad input."""
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from topfuel.errors import InputError, SimulationError
+from topfuel.orchestrator.master import MasterOptions
+from topfuel.orchestrator.run import simulate
+from topfuel.orchestrator.ssp import default_ssd
+from topfuel.race import MPH, STAGE_FT, crossing_time
+from topfuel.reference import simulate_reference
+
+SSP_DIR = Path(default_ssd()).parent
+
+
+@pytest.fixture(scope="module")
+def reference():
+    return simulate_reference(rtol=1e-6, atol=1e-7)
+
+
+def test_reference_finishes_with_a_full_time_slip(reference):
+    ts = reference.timeslip
+    assert all(ts.times_s[k] is not None for k in ("60", "330", "660", "1000", "1320"))
+    assert 4.0 < ts.elapsed_time < 5.0
+    assert not ts.tire_spin and not ts.problems
+
+
+def test_trap_speed_is_the_66_ft_average_of_the_trajectory(reference):
+    s = reference.signals
+    t, d = s["time"], s["Chassis.distance"]
+    t1 = crossing_time(t, d, STAGE_FT + 1320.0)
+    t0 = crossing_time(t, d, STAGE_FT + 1254.0)
+    assert reference.timeslip.trap_mph["1320"] == pytest.approx(66.0 / (t1 - t0) / MPH, abs=0.01)
+    # and it lies between the point speeds at the trap's ends
+    v = np.interp([t0, t1], t, s["Chassis.speed"]) / MPH
+    assert min(v) - 1e-6 <= reference.timeslip.trap_mph["1320"] <= max(v) + 1e-6
+
+
+def test_cosimulation_in_process_and_fmi_agree_with_reference(reference):
+    fmi = simulate()
+    inproc = simulate(in_process=True)
+    for k in ("60", "330", "660", "1000", "1320"):
+        assert fmi.timeslip.times_s[k] == pytest.approx(inproc.timeslip.times_s[k], abs=1e-9)
+        assert fmi.timeslip.times_s[k] == pytest.approx(reference.timeslip.times_s[k], abs=0.005)
+
+
+def test_1000_ft_track_omits_1320():
+    r = simulate(in_process=True, track_length=1000.0)
+    assert "1320" not in r.timeslip.times_s and r.timeslip.times_s["1000"] is not None
+
+
+def test_stop_time_too_short_is_reported_not_raised():
+    r = simulate(in_process=True, options=MasterOptions(stop_time=2.0))
+    assert r.timeslip.times_s["1320"] is None
+    assert any("finish line not reached" in p for p in r.timeslip.problems)
+
+
+def _copy_ssp(tmp_path):
+    d = tmp_path / "ssp"
+    shutil.copytree(SSP_DIR, d)
+    return d / "SystemStructure.ssd"
+
+
+def test_connection_to_missing_connector(tmp_path):
+    ssd = _copy_ssp(tmp_path)
+    ssd.write_text(ssd.read_text().replace('endConnector="aero_drag"', 'endConnector="aero_dragg"'))
+    with pytest.raises(InputError, match="no connector 'aero_dragg'"):
+        simulate(ssd, in_process=True)
+
+
+def test_malformed_xml(tmp_path):
+    ssd = _copy_ssp(tmp_path)
+    ssd.write_text(ssd.read_text()[:-40])
+    with pytest.raises(InputError, match="malformed XML"):
+        simulate(ssd)
+
+
+def test_missing_fmu_is_reported(tmp_path):
+    ssd = _copy_ssp(tmp_path)
+    ssd.write_text(ssd.read_text().replace('source="resources/Chassis.fmu"', 'source="resources/Nowhere.fmu"'))
+    with pytest.raises(InputError, match="Nowhere.fmu"):
+        simulate(ssd)
+
+
+def test_unknown_parameter_in_ssv(tmp_path):
+    ssd = _copy_ssp(tmp_path)
+    ssv = ssd.parent / "parameters" / "Aerodynamics.ssv"
+    ssv.write_text(ssv.read_text().replace('name="air_density"', 'name="air_densty"'))
+    with pytest.raises(InputError, match="no parameter 'air_densty'"):
+        simulate(ssd)
+
+
+def test_invalid_parameter_reaches_the_user_from_the_fmu():
+    with pytest.raises(InputError, match="damping"):
+        simulate(params={"RearTire": {"damping": -5.0}})
+
+
+def test_unit_mismatch_lists_every_mismatch(tmp_path):
+    ssd = _copy_ssp(tmp_path)
+    text = ssd.read_text()
+    # change the unit of two connectors of the chassis in the SSD
+    text = text.replace('<ssd:Connector name="traction" kind="input"', '<ssd:Connector name="traction" kind="input" x=""', 1)
+    ssd.write_text(text.replace('name="aero_drag" kind="input"', 'name="aero_drag" kind="output"'))
+    with pytest.raises(InputError) as e:
+        simulate(ssd)
+    assert "aero_drag" in str(e.value) and "interface mismatch" in str(e.value)
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "topfuel.cli", *args], capture_output=True, text=True, timeout=300)
+
+
+def test_cli_run_json_and_exit_codes(tmp_path):
+    p = _cli("run", "--json", "--out", str(tmp_path / "out"))
+    assert p.returncode == 0, p.stderr
+    d = json.loads(p.stdout)
+    assert set(d["times_s"]) == {"60", "330", "660", "1000", "1320"} and d["tire_spin"] is False
+    assert (tmp_path / "out" / "results.csv").stat().st_size > 0
+    bad = _cli("run", "--param", "RearTire.damping=nan")
+    assert bad.returncode != 0 and "Traceback" not in bad.stderr and "damping" in bad.stderr
+    assert len(bad.stderr.strip().splitlines()) <= 3
