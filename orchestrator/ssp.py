@@ -186,28 +186,3 @@ def load_system(path: str | Path | None = None, fmu_dir: str | Path | None = Non
         spec.stop_time = float(de.get("stopTime")) if de.get("stopTime") else None
     return spec
 
-
-def update_ssv(path: Path, values: dict[str, tuple[float, str]]) -> None:
-    """Set parameter values (and their source, in ``description``) in an
-    existing .ssv file, keeping everything else.  Unknown names are an error."""
-    path = Path(path)
-    ET.register_namespace("ssv", NS["ssv"])
-    ET.register_namespace("ssc", NS["ssc"])
-    tree = ET.parse(path)
-    found = set()
-    for par in tree.getroot().iterfind("ssv:Parameters/ssv:Parameter", NS):
-        name = par.get("name")
-        if name in values:
-            val, source = values[name]
-            el = par.find("ssv:Real", NS)
-            if el is None:
-                raise InputError(f"{path}: parameter {name} is not Real")
-            el.set("value", repr(float(val)))
-            if source:
-                par.set("description", source)
-            found.add(name)
-    missing = set(values) - found
-    if missing:
-        raise InputError(f"{path}: no parameter(s) {', '.join(sorted(missing))}")
-    ET.indent(tree)
-    tree.write(path, xml_declaration=True, encoding="UTF-8")

@@ -20,8 +20,8 @@ from scipy.optimize import least_squares
 from .components.engine_clutch import FUEL_KNOTS
 from .components.rear_tire import TRACTION_SPEEDS_MPH
 from .components.traction_inverse import peak_table
-from .errors import InputError, SimulationError
-from .orchestrator.ssp import load_system, update_ssv
+from .errors import SimulationError
+from .orchestrator.ssp import load_system
 from .race import MPH
 from .reference import simulate_reference
 from .system import ComponentSystem
@@ -107,11 +107,13 @@ def run(args) -> int:
     for k, v in {**values, **peaks}.items():
         print(f"  {k:24s} {v:.6g}")
     if args.write:
+        from .fmus.ssp import write_parameter_sets
         spec = load_system(args.ssp)
         src = f"calibrated: topfuel calibrate on {args.race} (thesis Table 7.1)"
-        update_ssv(spec.components["EngineClutch"].parameter_files[0], {k: (v, src) for k, v in values.items()})
         psrc = ("computed: quasi-static inverse of the best-segment time slip (thesis 5.3, Table 5.2) "
                 "by topfuel calibrate")
-        update_ssv(spec.components["RearTire"].parameter_files[0], {k: (v, psrc) for k, v in peaks.items()})
-        print("written to", ", ".join(str(spec.components[c].parameter_files[0]) for c in ("EngineClutch", "RearTire")))
+        written = write_parameter_sets({"EngineClutch": values, "RearTire": peaks},
+                                       {"EngineClutch": {k: src for k in values}, "RearTire": {k: psrc for k in peaks}},
+                                       ssp_dir=spec.path.parent)
+        print("written to", ", ".join(map(str, written)))
     return 0

@@ -178,6 +178,6 @@ def tire_spin_intervals(t, slip, t_from, t_to):
             if ti - start > SPIN_TIME:
                 out.append((float(start), float(ti)))
             start = None
-    if start is not None and t[sel][-1] - start > SPIN_TIME if sel.any() else False:
+    if start is not None and t[sel][-1] - start > SPIN_TIME:     # spin lasting to the end
         out.append((float(start), float(t[sel][-1])))
     return out
