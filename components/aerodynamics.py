@@ -116,14 +116,13 @@ class Aerodynamics(Component):
         # moment factor k_m (eq. 4.5): M = k_m v^2 with forces (-D, -L) at (x, z)
         self._km = float(np.sum(-x * kl + z * kd))
         self._kd, self._kl = float(kd.sum()), float(kl.sum())
+        # per-output factors: outputs = factors * v|v|
+        el = self._el
+        self._factors = (self._kd, self._kl, self._km,
+                         *(float(f) for f in (el[0, 0], el[0, 1], el[1, 0], el[1, 1],
+                                              el[2, 0] + el[3, 0], el[2, 1] + el[3, 1], el[4, 0], el[4, 1])))
 
     def outputs(self, t, x, u):
-        v2 = u[0] * abs(u[0])
-        el = self._el
-        tires_d = el[2, 0] + el[3, 0]
-        tires_l = el[2, 1] + el[3, 1]
-        return np.array([
-            self._kd * v2, self._kl * v2, self._km * v2,
-            el[0, 0] * v2, el[0, 1] * v2, el[1, 0] * v2, el[1, 1] * v2,
-            tires_d * v2, tires_l * v2, el[4, 0] * v2, el[4, 1] * v2,
-        ])
+        v = float(u[0])
+        v2 = v * abs(v)
+        return np.array([f * v2 for f in self._factors])

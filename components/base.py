@@ -22,6 +22,7 @@ This module has no FMI code in it, by design.
 from __future__ import annotations
 
 import math
+from bisect import bisect_right
 from dataclasses import dataclass, field
 from types import SimpleNamespace
 from typing import ClassVar, Sequence
@@ -56,6 +57,26 @@ UNITS: dict[str, tuple[float, dict[str, int]]] = {
     "degF": (5.0 / 9.0, {"K": 1}),
     "psi": (6894.757293168, {"kg": 1, "m": -1, "s": -2}),
 }
+
+
+# -- numerics shared by the components (scalar, pure Python: the physics is
+# evaluated thousands of times per race on a handful of numbers, where numpy
+# scalars and np.interp cost 5-20x more than float arithmetic) ----------------
+def interp_linear(x: float, xs: Sequence[float], ys: Sequence[float]) -> float:
+    """Piecewise-linear interpolation through (xs, ys), xs increasing, held
+    constant outside [xs[0], xs[-1]] (the same result as ``np.interp``)."""
+    if x <= xs[0]:
+        return float(ys[0])
+    if x >= xs[-1]:
+        return float(ys[-1])
+    i = bisect_right(xs, x)
+    x0, x1 = xs[i - 1], xs[i]
+    return float(ys[i - 1] + (ys[i] - ys[i - 1]) * (x - x0) / (x1 - x0))
+
+
+def floats(a) -> list:
+    """A state or input vector as a list of Python floats."""
+    return a.tolist() if isinstance(a, np.ndarray) else [float(e) for e in a]
 
 
 @dataclass(frozen=True)

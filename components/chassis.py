@@ -30,7 +30,7 @@ import math
 
 import numpy as np
 
-from .base import Component, In, Out, P, St
+from .base import Component, In, Out, P, St, floats
 
 G_FT = 32.174           # ft/s^2, standard gravity
 
@@ -126,17 +126,17 @@ class Chassis(Component):
         self._I_ch = p.inertia_front_axle - m_c * np.sum((C - A) ** 2) - m_r * np.sum(A ** 2)
         m = m_c + m_r + m_f
         Gb = (m_c * C + m_f * A) / m                              # whole-car mass centre (O at origin)
-        self._m = m
-        self._G = Gb
-        self._A = A
-        self._IG = self._I_ch + m_c * np.sum((C - Gb) ** 2) + m_r * np.sum(Gb ** 2) + m_f * np.sum((A - Gb) ** 2)
+        self._m = float(m)
+        self._G = tuple(float(g) for g in Gb)
+        self._A = tuple(float(a) for a in A)
+        self._IG = float(self._I_ch + m_c * np.sum((C - Gb) ** 2) + m_r * np.sum(Gb ** 2) + m_f * np.sum((A - Gb) ** 2))
 
     def setup(self):
         self._derive_mass_properties()
         p = self.p
         self._x_A0 = self._A[0]           # front axle x at the start, set by initial_state
-        self._ex = np.array([p.x_exhaust, p.z_exhaust])
-        self._ram = np.array([p.x_ram, p.z_ram])
+        self._ex = (float(p.x_exhaust), float(p.z_exhaust))
+        self._ram = (float(p.x_ram), float(p.z_ram))
 
     @property
     def mass(self):
@@ -155,8 +155,8 @@ class Chassis(Component):
     def _solve(self, t, x, u):
         """Accelerations and force terms.  Returns (ax, az, alpha, N_ft, F_ft, lift, F_ex, F_ram)."""
         p = self.p
-        _, z, th, vx, vz, w = x
-        Fx, Nrt, a_rt, Tspin, D, L, Ma = u[:7]
+        _, z, th, vx, vz, w = floats(x)
+        Fx, Nrt, a_rt, Tspin, D, L, Ma = floats(u)[:7]
         c, s = math.cos(th), math.sin(th)
         Gx, Gz = self._G[0] * c - self._G[1] * s, self._G[0] * s + self._G[1] * c
         Ax, Az = self._A[0] * c - self._A[1] * s, self._A[0] * s + self._A[1] * c

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import Component, In, Out, P, St
+from .base import Component, In, Out, P, St, interp_linear
 
 RPM = np.pi / 30.0
 HP = 550.0          # ft lbf/s per hp
@@ -39,9 +39,11 @@ class EngineClutch(Component):
     name = "EngineClutch"
     description = "8000 hp engine with fuel/timing schedule, launch torque, rev limiter, and a timer/centrifugal slipping clutch"
     # the rev limiter makes the slipping engine stiff (dT/dw / I_e ~ -1000 1/s): RK4 at 2.5 ms
-    # sits on its stability limit and rings; the L-stable SDIRK2 settles on the limiter instead
+    # sits on its stability limit and rings; the L-stable SDIRK2 settles on the limiter instead.
+    # One SDIRK2 step per 10 ms macro step: the time slip is the same to 1 us as with 2.5 ms
+    # internal steps (measured, in-process master, shipped set), at 0.1 s less wall time.
     integrator = "sdirk2"
-    max_internal_step = 2.5e-3
+    max_internal_step = 1e-2
 
     PARAMETERS = (
         P("power_rated", "ft.lbf/s", 8000.0 * HP, "rated engine power (8000 hp)", "thesis 3.4, Fig. 3.5", positive=True),
@@ -94,7 +96,7 @@ class EngineClutch(Component):
 
     def setup(self):
         p = self.p
-        self._fuel = np.array([getattr(p, f"fuel_{i}") for i in range(len(FUEL_KNOTS))])
+        self._fuel = tuple(getattr(p, f"fuel_{i}") for i in range(len(FUEL_KNOTS)))
         self._t_rated = p.power_rated / p.speed_rated
         self.mode = 0                                    # 0 slipping, 1 locked
 
@@ -103,7 +105,7 @@ class EngineClutch(Component):
 
     # -- physics -----------------------------------------------------------------
     def fuel(self, t):
-        return float(np.interp(t, FUEL_KNOTS, self._fuel))
+        return interp_linear(t, FUEL_KNOTS, self._fuel)
 
     def engine_torque(self, t, w):
         """Engine torque [lbf ft] at time t [s] and engine speed w [rad/s]."""
@@ -123,19 +125,19 @@ class EngineClutch(Component):
     def derivatives(self, t, x, u):
         if self.mode:
             return np.zeros(1)
-        w = x[0]
-        slip = w - u[0]
+        w = float(x[0])
+        slip = w - float(u[0])
         T_c = self.capacity(t, w) * (1.0 if slip > 0.0 else -1.0 if slip < 0.0 else 0.0)
         return np.array([(self.engine_torque(t, w) - T_c) / self.p.inertia])
 
     def outputs(self, t, x, u):
-        ws = u[0]
+        ws = float(u[0])
         if self.mode:
             w = ws
             Te = self.engine_torque(t, w)
             C = self.capacity(t, w)
             return np.array([Te, self.p.inertia, w, Te, Te * w, 0.0, C, 1.0])
-        w = x[0]
+        w = float(x[0])
         Te = self.engine_torque(t, w)
         C = self.capacity(t, w)
         slip = w - ws

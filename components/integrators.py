@@ -60,8 +60,40 @@ def _stage(f, t, x0, rhs_const, gh, guess, tol=1e-10, maxit=12):
     return k
 
 
+def _stage_scalar(f, t, x0, c, gh, k, tol=1e-10, maxit=12):
+    """Scalar form of :func:`_stage` (one state), in floats: k = f(t, x0 + c + gh*k)."""
+    for _ in range(maxit):
+        xs = x0 + c + gh * k
+        fk = float(f(t, [xs])[0])
+        r = k - fk
+        if abs(r) <= tol * (1.0 + abs(fk)):
+            return k
+        dx = 1e-7 * max(1.0, abs(xs))
+        J = (float(f(t, [xs + dx])[0]) - fk) / dx
+        k = k - r / (1.0 - gh * J)
+    return k
+
+
+def _sdirk2_scalar(f, t, h, x, n):
+    dt = h / n
+    g = GAMMA
+    xv = float(x[0])
+    for i in range(n):
+        ti = t + i * dt
+        f0 = float(f(ti, [xv])[0])
+        k1 = _stage_scalar(f, ti + g * dt, xv, 0.0, g * dt, f0)
+        k2 = _stage_scalar(f, ti + dt, xv, (1.0 - g) * dt * k1, g * dt, k1)
+        xv = xv + dt * ((1.0 - g) * k1 + g * k2)
+    return np.array([xv])
+
+
 def sdirk2(f, t: float, h: float, x: np.ndarray, n: int = 1) -> np.ndarray:
-    """n steps of the L-stable SDIRK2 method (order 2) of size h/n."""
+    """n steps of the L-stable SDIRK2 method (order 2) of size h/n.
+
+    A single state is integrated in Python floats (the same iteration as the
+    vector form; f is then called with a one-element list)."""
+    if x.size == 1:
+        return _sdirk2_scalar(f, t, h, x, n)
     dt = h / n
     g = GAMMA
     for i in range(n):

@@ -18,9 +18,11 @@
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from .base import Component, In, Out, P, St
+from .base import Component, In, Out, P, St, floats, interp_linear
 
 RPM = np.pi / 30.0          # rad/s per rpm
 MPH = 5280.0 / 3600.0       # ft/s per mph
@@ -53,7 +55,7 @@ def traction_ratio(slip, speed, peaks, slip_peak, ratio_at_one):
     (0, 0), (s_peak, mu_peak(v)), (1, ratio_at_one * mu_peak(v)), constant
     beyond s = 1, odd in s.  mu_peak(v) interpolates ``peaks`` [-] given at
     TRACTION_SPEEDS_MPH (held constant outside)."""
-    mu_p = np.interp(abs(speed) / MPH, TRACTION_SPEEDS_MPH, peaks)
+    mu_p = interp_linear(abs(speed) / MPH, TRACTION_SPEEDS_MPH, peaks)
     s = abs(slip)
     if s <= slip_peak:
         mu = mu_p * s / slip_peak
@@ -142,7 +144,7 @@ class RearTire(Component):
 
     def setup(self):
         p = self.p
-        self._peaks = np.array([getattr(p, f"mu_peak_{v}") for v in TRACTION_SPEEDS_MPH]) * p.traction_scale
+        self._peaks = tuple(getattr(p, f"mu_peak_{v}") * p.traction_scale for v in TRACTION_SPEEDS_MPH)
 
     # -- pieces of physics, each one equation of the thesis -------------------
     def free_radius(self, omega):
@@ -165,7 +167,7 @@ class RearTire(Component):
         N = k * (r3 - h) - p.damping * hdot                                     # 5.15
         if N < 0.0 or h >= r3:
             N = 0.0
-        b = np.sqrt(max(r3 * r3 - h * h, 0.0))                                  # half contact length
+        b = math.sqrt(max(r3 * r3 - h * h, 0.0))                                  # half contact length
         a = p.load_offset_factor * b                                            # 5.16: b/3
         slip = (omega * h - v) / max(abs(v), p.slip_speed_eps)                  # 5.17
         mu = traction_ratio(slip, v, self._peaks, p.slip_peak, p.ratio_at_slip_one)
@@ -179,15 +181,15 @@ class RearTire(Component):
         return alpha, I_spin, I_dt
 
     def derivatives(self, t, x, u):
-        omega = x[0]
-        T, I_lock, v, h, hdot = u
+        omega = float(x[0])
+        T, I_lock, v, h, hdot = floats(u)
         r3, k, N, a, slip, mu, Fx = self._forces(omega, v, h, hdot)
         alpha = self._accel(omega, T, I_lock, Fx, N, a, h)[0]
         return np.array([alpha])
 
     def outputs(self, t, x, u):
-        omega = x[0]
-        T, I_lock, v, h, hdot = u
+        omega = float(x[0])
+        T, I_lock, v, h, hdot = floats(u)
         r3, k, N, a, slip, mu, Fx = self._forces(omega, v, h, hdot)
         alpha, I_spin, I_dt = self._accel(omega, T, I_lock, Fx, N, a, h)
         n = self.p.final_drive

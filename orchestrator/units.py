@@ -144,22 +144,49 @@ class FMUUnit:
             # pythonfmu 0.7.0 cannot return fmi2Error here: the FMU logs the error instead
             raise InputError(f"component {self.name} ({self.path.name}): {self._errors[0].strip().splitlines()[0]}")
 
+    def _bind_step_calls(self):
+        """The per-step calls straight through ctypes with prebuilt arrays:
+        one fmi2SetReal for inputs and rates, fmi2DoStep, one fmi2GetReal.
+        fmpy's Python wrappers (argument conversion, call logging) cost more
+        than the pythonfmu FMU's own work per call (TOOLCHAIN.md)."""
+        from ctypes import c_double, c_uint
+
+        dll = self.fmu.dll
+        self._c_set, self._c_get, self._c_step = dll.fmi2SetReal, dll.fmi2GetReal, dll.fmi2DoStep
+        vr_set = self._vr_in + (self._vr_rate if self._has_rates else [])
+        self._n_in, self._n_set = len(self._vr_in), len(vr_set)
+        self._vr_set_c = (c_uint * len(vr_set))(*vr_set)
+        self._val_set_c = (c_double * len(vr_set))()
+        self._vr_get_c = (c_uint * len(self._vr_out))(*self._vr_out)
+        self._val_get_c = (c_double * len(self._vr_out))()
+        self._n_out = len(self._vr_out)
+
     def set_inputs(self, values, rates=None):
-        f = self.fmu
-        f.setReal(self._vr_in, values)
+        if not hasattr(self, "_c_set"):
+            self._bind_step_calls()
+        n = self._n_in
+        buf = self._val_set_c
+        buf[0:n] = values
         if self._has_rates:
-            f.setReal(self._vr_rate, self._rates_zero if rates is None else rates)
+            buf[n:self._n_set] = self._rates_zero if rates is None else rates
+        status = self._c_set(self.fmu.component, self._vr_set_c, self._n_set, buf)
+        if status > 1:
+            raise SimulationError(f"component {self.name}: fmi2SetReal failed (status {status}): {self.last_message()}")
 
     def do_step(self, t, h):
-        from fmpy.fmi1 import FMICallException
-
-        try:
-            self.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=h)
-        except FMICallException:
-            raise SimulationError(f"component {self.name}: step at t = {t:.6f} s failed: {self.last_message()}") from None
+        if not hasattr(self, "_c_step"):
+            self._bind_step_calls()
+        status = self._c_step(self.fmu.component, t, h, 1)
+        if status > 1:
+            raise SimulationError(f"component {self.name}: step at t = {t:.6f} s failed: {self.last_message()}")
 
     def get_outputs(self):
-        return self.fmu.getReal(self._vr_out)
+        if not hasattr(self, "_c_get"):
+            self._bind_step_calls()
+        status = self._c_get(self.fmu.component, self._vr_get_c, self._n_out, self._val_get_c)
+        if status > 1:
+            raise SimulationError(f"component {self.name}: fmi2GetReal failed (status {status}): {self.last_message()}")
+        return self._val_get_c[:]
 
     def terminate(self):
         try:
