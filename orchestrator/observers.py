@@ -23,6 +23,24 @@ class Observer:
         pass
 
 
+class StopRequest(Observer):
+    """Stops the loop at the next communication point once ``request()`` was
+    called (from a SIGINT handler: the FMUs are never interrupted mid-step,
+    so everything up to the last step is recorded exactly)."""
+
+    def __init__(self):
+        self.requested = False
+        self.time = None
+
+    def request(self, *_):
+        self.requested = True
+
+    def observe(self, t, master) -> bool:
+        if self.requested:
+            self.time = t
+        return self.requested
+
+
 class Recorder(Observer):
     """Every output of every unit at every communication point; streams rows to
     ``csv_path`` in batches (so a failure keeps what was computed) and keeps them

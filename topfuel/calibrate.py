@@ -17,6 +17,7 @@ import time
 import numpy as np
 from scipy.optimize import least_squares
 
+from .components import component_class
 from .components.engine_clutch import FUEL_KNOTS
 from .components.rear_tire import TRACTION_SPEEDS_MPH
 from .components.traction_inverse import peak_table
@@ -26,12 +27,24 @@ from .race import MPH
 from .reference import simulate_reference
 from .system import ComponentSystem
 
-FREE = [f"fuel_{i}" for i in range(len(FUEL_KNOTS))] + ["clutch_base", "clutch_lever", "lever_ramp_time"]
-LOWER = [0.3] * len(FUEL_KNOTS) + [500.0, 0.0, 0.3]
-UPPER = [2.0] * len(FUEL_KNOTS) + [8000.0, 15000.0, 5.0]
+#: the free setup: EngineClutch's fuel schedule and clutch, and RearTire's track grip
+FREE = {"EngineClutch": [f"fuel_{i}" for i in range(len(FUEL_KNOTS))] + ["clutch_base", "clutch_lever", "lever_ramp_time"],
+        "RearTire": ["traction_scale"]}
+LOWER = [0.3] * len(FUEL_KNOTS) + [500.0, 0.0, 0.3] + [0.8]
+UPPER = [2.0] * len(FUEL_KNOTS) + [8000.0, 15000.0, 5.0] + [2.0]
 #: residual scales: 5 ms per mark, 0.75 mph per trap (half the acceptance bands
 #: of the issue), and a small smoothness weight on the fuel schedule
 T_SCALE, V_SCALE, SMOOTH = 0.005, 0.75, 0.05
+#: traction margin: the fitted run must keep its slip below (1 - margin) * slip_peak
+#: at all times.  A run that rides the traction peak is fragile: any coupling error
+#: (a co-simulation step) tips it over the peak into sustained spin (measured: the
+#: first calibration, without this, put the launch on the peak and every
+#: co-simulation step spun, ET 5.08 s).  Violations cost 1 per 1 % of slip_peak.
+MARGIN, MARGIN_SCALE = 0.10, 0.01
+
+
+def _free_names():
+    return [(c, n) for c, names in FREE.items() for n in names]
 
 
 def traction_peaks(race_name: str = "best-segments", ssd=None) -> dict[str, float]:
@@ -43,26 +56,41 @@ def traction_peaks(race_name: str = "best-segments", ssd=None) -> dict[str, floa
     return {f"mu_peak_{v}": p for v, p in zip(TRACTION_SPEEDS_MPH, peaks)}
 
 
-def calibrate(race_name: str = "quickest-2004", ssd=None, rtol: float = 1e-6, max_nfev: int = 40, progress=print):
+def calibrate(race_name: str = "quickest-2004", ssd=None, rtol: float = 1e-6, max_nfev: int = 40,
+              margin: float = MARGIN, progress=print):
+    """Least-squares fit of the free setup (``FREE``) to a time slip; returns
+    ({"Component": {name: value}}, traction peaks, optimizer result, solves)."""
+    from .race import beams
     from .timeslip import load_race
 
     race = load_race(race_name)
-    from .race import beams
     marks = [d for d in sorted(race.mark_times) if d in beams(race.finish_ft)]
     traps = sorted(race.trap_speeds_mph)
     spec = load_system(ssd)
-    ec = spec.components["EngineClutch"].parameters
-    from .components.engine_clutch import EngineClutch
-    defaults = {v.name: v.start for v in EngineClutch.PARAMETERS}
-    x0 = np.array([ec.get(n, defaults[n]) for n in FREE])
+    free = _free_names()
+    x0 = []
+    for comp, name in free:
+        cs = spec.components[comp]
+        cls = component_class(*cs.interface)
+        defaults = {v.name: v.start for v in cls.PARAMETERS}
+        x0.append(cs.parameters.get(name, defaults[name]))
+    x0 = np.clip(np.array(x0, dtype=float), LOWER, UPPER)
+    tire = spec.components["RearTire"]
+    slip_peak = tire.parameters.get("slip_peak", {v.name: v.start for v in component_class(*tire.interface).PARAMETERS}["slip_peak"])
     peaks = traction_peaks(ssd=ssd)
     count = [0]
     best = [np.inf, x0]
     t0 = time.perf_counter()
 
+    def split(xv):
+        out = {"RearTire": dict(peaks)}
+        for (comp, name), val in zip(free, xv):
+            out.setdefault(comp, {})[name] = float(val)
+        return out
+
     def residuals(xv):
         count[0] += 1
-        params = {"EngineClutch": dict(zip(FREE, xv)), "RearTire": dict(peaks)}
+        params = split(xv)
         try:
             res = simulate_reference(ssd, params=params, track_length=race.finish_ft, rtol=rtol, atol=rtol * 0.1)
         except SimulationError:
@@ -79,41 +107,51 @@ def calibrate(race_name: str = "quickest-2004", ssd=None, rtol: float = 1e-6, ma
             r.append(((v if v is not None else 0.0) - race.trap_speeds_mph[d]) / V_SCALE)
         fuel = xv[:len(FUEL_KNOTS)]
         r.extend(np.diff(fuel, 2) / SMOOTH)
+        s_max = float(np.max(res.signals["RearTire.slip"]))
+        r.append(max(0.0, s_max / slip_peak - (1.0 - margin)) / MARGIN_SCALE)
         et = ts.elapsed_time
         cost = float(np.sum(np.square(r)))
         if cost < best[0]:
             best[0], best[1] = cost, np.array(xv)
         progress(f"  solve {count[0]:4d}  {time.perf_counter() - t0:7.1f} s  ET {et if et is None else round(et, 4)}  "
-                 f"|r| {np.linalg.norm(r[:len(marks) + len(traps)]):.3f}")
+                 f"|r_slip| {np.linalg.norm(r[:len(marks) + len(traps)]):.3f}  max slip/peak {s_max / slip_peak:.3f}"
+                 f"  cost {cost:.3f} (best {best[0]:.3f})")
         return np.array(r)
 
     sol = least_squares(residuals, x0, bounds=(LOWER, UPPER), x_scale=np.maximum(np.abs(x0), 0.1),
                         diff_step=1e-3, max_nfev=max_nfev)
-    return dict(zip(FREE, best[1])), peaks, sol, count[0]
+    return split(best[1]), peaks, sol, count[0]
 
 
 def add_arguments(p):
     p.add_argument("race", nargs="?", default="quickest-2004", help="time slip to fit (name or .slip file)")
     p.add_argument("--ssp", default=None, help="system .ssd (default: the shipped one)")
     p.add_argument("--max-nfev", type=int, default=40, help="largest number of optimizer iterations")
+    p.add_argument("--margin", type=float, default=MARGIN,
+                   help=f"traction margin: keep the slip below (1 - margin) * slip_peak (default {MARGIN})")
     p.add_argument("--write", action="store_true", help="write the fitted values into the system's .ssv files")
 
 
 def run(args) -> int:
-    print(f"calibrating fuel schedule and clutch to {args.race} (monolithic reference, rtol 1e-6)", flush=True)
-    values, peaks, sol, n = calibrate(args.race, args.ssp, max_nfev=args.max_nfev,
+    from .errors import InputError
+
+    if not 0.0 <= args.margin < 1.0:
+        raise InputError(f"--margin {args.margin}: must be in [0, 1)")
+    names = ", ".join(f"{c}.{n}" for c, n in _free_names())
+    print(f"calibrating {names} to {args.race} (monolithic reference, rtol 1e-6, slip margin {args.margin:g})", flush=True)
+    values, peaks, sol, n = calibrate(args.race, args.ssp, max_nfev=args.max_nfev, margin=args.margin,
                                       progress=lambda s: print(s, flush=True))
     print(f"{n} solves, optimizer status {sol.status}: {sol.message}")
-    for k, v in {**values, **peaks}.items():
-        print(f"  {k:24s} {v:.6g}")
+    for comp, vals in values.items():
+        for k, v in vals.items():
+            print(f"  {comp}.{k:24s} {v:.6g}")
     if args.write:
         from .fmus.ssp import write_parameter_sets
         spec = load_system(args.ssp)
-        src = f"calibrated: topfuel calibrate on {args.race} (thesis Table 7.1)"
+        src = f"calibrated: topfuel calibrate on {args.race} (thesis Table 7.1), slip margin {args.margin:g}"
         psrc = ("computed: quasi-static inverse of the best-segment time slip (thesis 5.3, Table 5.2) "
                 "by topfuel calibrate")
-        written = write_parameter_sets({"EngineClutch": values, "RearTire": peaks},
-                                       {"EngineClutch": {k: src for k in values}, "RearTire": {k: psrc for k in peaks}},
-                                       ssp_dir=spec.path.parent)
+        sources = {comp: {k: (psrc if k.startswith("mu_peak_") else src) for k in vals} for comp, vals in values.items()}
+        written = write_parameter_sets(values, sources, ssp_dir=spec.path.parent)
         print("written to", ", ".join(map(str, written)))
     return 0

@@ -18,14 +18,21 @@ COMMANDS = {
     "calibrate": ("topfuel.calibrate", "fit the fuel schedule and clutch to a time slip"),
     "timeslip": ("topfuel.timeslip", "analyse a race time slip (thesis chapter 2)"),
     "build": ("topfuel.build", "build the FMUs and the .ssp archive"),
+    "peer": ("topfuel.peer", "run the .ssp in an independent engine (libcosim) and print its time slip"),
 }
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The CLI parser; with ``only`` the options of that command alone are
+    loaded (each command imports its own modules: `topfuel run` does not pay
+    for scipy.optimize or matplotlib)."""
     parser = argparse.ArgumentParser(prog="topfuel", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for name, (modname, helptext) in COMMANDS.items():
+        if only is not None and name != only:
+            sub.add_parser(name, help=helptext)
+            continue
         mod = importlib.import_module(modname)
         p = sub.add_parser(name, help=helptext, description=(mod.__doc__ or helptext).strip().splitlines()[0])
         mod.add_arguments(p)
@@ -34,7 +41,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _main(argv=None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(argv[0] if argv and argv[0] in COMMANDS else None)
     args = parser.parse_args(argv)
     try:
         return int(args._run(args) or 0)

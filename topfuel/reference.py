@@ -19,7 +19,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from .errors import InputError, SimulationError
 from .race import STAGE_FT, TimeSlip, build_timeslip, timing_points
@@ -60,6 +59,8 @@ def simulate_reference(ssd=None, params=None, use=None, track_length: float = 13
         raise InputError(f"--method {method}: use an implicit method {IMPLICIT} (the rear tire is stiff, MODEL_NOTES)")
     if not (0 < rtol < 1):
         raise InputError(f"--rtol {rtol}: must be in (0, 1)")
+    from scipy.integrate import solve_ivp       # here: `topfuel run` needs RunResult, not scipy
+
     wall0 = _time.perf_counter()
     sysm = system or ComponentSystem(load_system(ssd),
                                      overrides=params, use=use)

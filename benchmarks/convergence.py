@@ -1,0 +1,168 @@
+"""Convergence study of the co-simulation master against the monolithic reference.
+
+For each algorithm (Gauss-Seidel, Jacobi) and input hold order (0, 1) it runs
+the shipped race at the macro steps 0.1 ... 20 ms, with the same step from
+the start (no launch multirate, so the step alone is studied), and prints the
+elapsed-time, 60-ft and trap-speed errors against ``topfuel reference``
+(LSODA, rtol 1e-8), marking runs that fall into tire spin or do not finish.
+A last row gives `topfuel run`'s defaults (10 ms, 1 ms launch step).
+
+It saves the table (CSV) and a log-log plot of |ET error| against the step.
+
+Usage:
+    python benchmarks/convergence.py                      # FMUs, all 32 runs + defaults
+    python benchmarks/convergence.py --in-process         # same master without FMI (equal to 1e-9, tested)
+    python benchmarks/convergence.py --steps 1 10 --algorithms jacobi
+Outputs: benchmarks/results/convergence.csv, docs/convergence.png (shown in the README).
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import sys
+import time
+from pathlib import Path
+
+from topfuel.errors import SimulationError
+from topfuel.orchestrator.master import ALGORITHMS, MasterOptions
+from topfuel.orchestrator.run import simulate
+from topfuel.reference import simulate_reference
+
+ROOT = Path(__file__).resolve().parents[1]
+STEPS_MS = (0.1, 0.25, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0)
+MARKS = ("60", "330", "660", "1000", "1320")
+
+
+def run_one(opt: MasterOptions, in_process: bool):
+    try:
+        res = simulate(options=opt, in_process=in_process)
+        failure = None
+    except SimulationError as exc:           # a run that fails still has its partial time slip
+        res, failure = getattr(exc, "result", None), str(exc)
+    return res, failure
+
+
+def errors(res, ref):
+    ts, rs = res.timeslip, ref.timeslip
+    d = {}
+    for k in MARKS:
+        a, b = ts.times_s.get(k), rs.times_s.get(k)
+        d[k] = None if a is None or b is None else a - b
+    for k in ("660", "1320"):
+        a, b = ts.trap_mph.get(k), rs.trap_mph.get(k)
+        d["trap_" + k] = None if a is None or b is None else a - b
+    return d
+
+
+def fmt(v, scale=1e3, spec="+9.3f"):
+    return f"{'-':>9}" if v is None else format(v * scale, spec)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=float, nargs="+", default=list(STEPS_MS), help="macro steps [ms]")
+    ap.add_argument("--algorithms", nargs="+", choices=ALGORITHMS, default=list(ALGORITHMS))
+    ap.add_argument("--holds", type=int, nargs="+", choices=(0, 1), default=[0, 1])
+    ap.add_argument("--in-process", action="store_true", help="step the component objects without FMI")
+    ap.add_argument("--csv", default=str(ROOT / "benchmarks" / "results" / "convergence.csv"))
+    ap.add_argument("--plot", default=str(ROOT / "docs" / "convergence.png"))
+    a = ap.parse_args(argv)
+
+    t0 = time.perf_counter()
+    ref = simulate_reference(rtol=1e-8, atol=1e-9)
+    print(f"reference (LSODA rtol 1e-8): ET {ref.timeslip.elapsed_time:.5f} s, "
+          f"1320 ft trap {ref.timeslip.trap_mph['1320']:.3f} mph ({ref.wall_time:.1f} s wall)", flush=True)
+    kind = "in-process" if a.in_process else "FMI"
+    runs = [(alg, hold, h) for alg in a.algorithms for hold in a.holds for h in a.steps]
+    runs.append(("defaults", None, None))
+    rows = []
+    print(f"{'algorithm':>12} {'hold':>4} {'step ms':>8} {'ET err ms':>9} {'60ft ms':>9} {'max mark':>9} "
+          f"{'trap mph':>9} {'spin':>5} {'wall s':>7}  ({kind})", flush=True)
+    for i, (alg, hold, h) in enumerate(runs, 1):
+        if alg == "defaults":
+            opt = MasterOptions()
+            label_alg, label_hold, label_step = "defaults", opt.hold, opt.step * 1e3
+        else:
+            opt = MasterOptions(step=h * 1e-3, algorithm=alg, hold=hold, launch_step=h * 1e-3, launch_duration=0.0)
+            label_alg, label_hold, label_step = alg, hold, h
+        res, failure = run_one(opt, a.in_process)
+        if res is None:
+            print(f"{label_alg:>12} {label_hold:>4} {label_step:8g}  failed: {failure}", flush=True)
+            rows.append(dict(algorithm=label_alg, hold=label_hold, step_ms=label_step, failed=failure))
+            continue
+        e = errors(res, ref)
+        marks = [abs(e[k]) for k in MARKS if e[k] is not None]
+        max_mark = max(marks) if len(marks) == len(MARKS) else None
+        spin = bool(res.timeslip.tire_spin)
+        finished = e["1320"] is not None
+        flag = "SPIN" if spin else ("DNF" if not finished else "")
+        print(f"{label_alg:>12} {label_hold:>4} {label_step:8g} {fmt(e['1320'])} {fmt(e['60'])} {fmt(max_mark)} "
+              f"{fmt(e['trap_1320'], 1.0)} {flag:>5} {res.wall_time:7.2f}   [{i}/{len(runs)}, "
+              f"{time.perf_counter() - t0:.0f} s]", flush=True)
+        rows.append(dict(algorithm=label_alg, hold=label_hold, step_ms=label_step,
+                         et_error_ms=None if e["1320"] is None else 1e3 * e["1320"],
+                         error_60ft_ms=None if e["60"] is None else 1e3 * e["60"],
+                         max_mark_error_ms=None if max_mark is None else 1e3 * max_mark,
+                         trap_660_error_mph=e["trap_660"], trap_1320_error_mph=e["trap_1320"],
+                         tire_spin=spin, finished=finished, wall_s=round(res.wall_time, 3),
+                         failed=failure or ""))
+
+    out = Path(a.csv)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fields = ["algorithm", "hold", "step_ms", "et_error_ms", "error_60ft_ms", "max_mark_error_ms",
+              "trap_660_error_mph", "trap_1320_error_mph", "tire_spin", "finished", "wall_s", "failed"]
+    with open(out, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=fields)
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: r.get(k, "") for k in fields})
+    print(f"table: {out}")
+    plot(rows, ref, Path(a.plot), kind)
+    print(f"plot: {a.plot}  ({time.perf_counter() - t0:.0f} s in all)")
+
+
+def plot(rows, ref, path: Path, kind: str):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.4))
+    styles = {("gauss-seidel", 1): ("C0", "o"), ("gauss-seidel", 0): ("C1", "s"),
+              ("jacobi", 1): ("C2", "^"), ("jacobi", 0): ("C3", "v")}
+    for (alg, hold), (color, marker) in styles.items():
+        pts = [r for r in rows if r["algorithm"] == alg and r["hold"] == hold and r.get("et_error_ms") is not None]
+        if not pts:
+            continue
+        for ax, key in ((ax1, "et_error_ms"), (ax2, "trap_1320_error_mph")):
+            xs = [r["step_ms"] for r in pts]
+            ys = [max(abs(r[key]), 1e-6) for r in pts]
+            ax.plot(xs, ys, color=color, marker=marker, label=f"{alg}, hold {hold}")
+            spun = [(x, y) for x, y, r in zip(xs, ys, pts) if r["tire_spin"]]
+            if spun:
+                ax.scatter(*zip(*spun), s=140, facecolors="none", edgecolors="k", zorder=5)
+    d = [r for r in rows if r["algorithm"] == "defaults" and r.get("et_error_ms") is not None]
+    if d:
+        ax1.scatter([d[0]["step_ms"]], [max(abs(d[0]["et_error_ms"]), 1e-6)], marker="*", s=200, color="k",
+                    zorder=6, label="defaults (1 ms launch step)")
+        ax2.scatter([d[0]["step_ms"]], [max(abs(d[0]["trap_1320_error_mph"]), 1e-6)], marker="*", s=200,
+                    color="k", zorder=6)
+    ax1.axhline(1.0, color="grey", ls="--", lw=0.8)
+    ax2.axhline(0.1, color="grey", ls="--", lw=0.8)
+    for ax, lab in ((ax1, "|elapsed-time error| [ms]"), (ax2, "|1320 ft trap-speed error| [mph]")):
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("macro step [ms]")
+        ax.set_ylabel(lab)
+        ax.grid(True, which="both", alpha=0.3)
+    ax1.legend(fontsize=8)
+    fig.suptitle(f"co-simulation ({kind}) vs monolithic reference (ET {ref.timeslip.elapsed_time:.4f} s); "
+                 f"circled: sustained tire spin; dashed: acceptance", fontsize=9)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
