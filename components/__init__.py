@@ -12,6 +12,11 @@ REGISTRY: dict[tuple[str, str], str] = {
     ("RearTire", "baseline"): "topfuel.components.rear_tire:RearTire",
     ("Aerodynamics", "baseline"): "topfuel.components.aerodynamics:Aerodynamics",
     ("Chassis", "baseline"): "topfuel.components.chassis:Chassis",
+    # alternative implementations (same inputs and outputs; docs/alternatives.md)
+    ("RearTire", "transient"): "topfuel.components.rear_tire_transient:RearTireTransient",
+    ("RearTire", "pacejka"): "topfuel.components.rear_tire_pacejka:RearTirePacejka",
+    ("Aerodynamics", "lumped"): "topfuel.components.aerodynamics_lumped:AerodynamicsLumped",
+    ("EngineClutch", "timer"): "topfuel.components.engine_clutch_timer:EngineClutchTimer",
 }
 
 #: the four subsystems, in the default Gauss-Seidel order (chassis first,

@@ -66,22 +66,23 @@ def _fmu_name(iface, cls):
 
 
 # -- SSD ----------------------------------------------------------------------------------
-def render_ssd(system: dict, connections) -> bytes:
+def render_ssd(system: dict, connections, prefix: str = "", name: str = "topfuel") -> bytes:
     """The SSD for ``system`` (interface -> class) with ``connections``:
     (startElement, startConnector, endElement, endConnector) tuples, or an
     existing ``<ssd:Connections>`` element, copied as it is (comments,
-    transformations and all)."""
+    transformations and all).  ``prefix`` goes before the resources/ and
+    parameters/ paths (``"../"`` for a variant in ssp/variants/)."""
     root = etree.Element(_q("ssd", "SystemStructureDescription"), nsmap={"ssd": SSD, "ssc": SSC},
-                         version="1.0", name="topfuel",
+                         version="1.0", name=name,
                          generationTool="topfuel.fmus.ssp (connectors generated from the component declarations)")
     sys_el = etree.SubElement(root, _q("ssd", "System"), name=SYSTEM_NAME,
                               description="top fuel dragster: four co-simulation units")
     elements = etree.SubElement(sys_el, _q("ssd", "Elements"))
     used = []
     for iface, cls in system.items():
-        name = _fmu_name(iface, cls)
+        fmu = _fmu_name(iface, cls)
         comp = etree.SubElement(elements, _q("ssd", "Component"), name=iface,
-                                type="application/x-fmu-sharedlibrary", source=f"resources/{name}.fmu",
+                                type="application/x-fmu-sharedlibrary", source=f"{prefix}resources/{fmu}.fmu",
                                 implementation="CoSimulation", description=cls.description or iface)
         cons = etree.SubElement(comp, _q("ssd", "Connectors"))
         for cname, kind, typ, unit, desc in connectors(cls):
@@ -92,7 +93,7 @@ def render_ssd(system: dict, connections) -> bytes:
                 if unit not in used:
                     used.append(unit)
         bindings = etree.SubElement(comp, _q("ssd", "ParameterBindings"))
-        etree.SubElement(bindings, _q("ssd", "ParameterBinding"), source=f"parameters/{name}.ssv",
+        etree.SubElement(bindings, _q("ssd", "ParameterBinding"), source=f"{prefix}parameters/{fmu}.ssv",
                          description=f"parameter set {PARAMETER_SET}")
     if isinstance(connections, etree._Element):
         sys_el.append(copy.deepcopy(connections))
@@ -184,7 +185,88 @@ def update_ssp(ssp_dir=None, connections=None, implementations=None) -> list[Pat
         raise InputError(f"{ssd}: " + "; ".join(problems))
     ssp_dir.mkdir(parents=True, exist_ok=True)
     ssd.write_bytes(render_ssd(system, keep))
-    return [ssd] + write_parameter_sets({iface: {} for iface in system}, ssp_dir=ssp_dir, system=system)
+    written = [ssd] + write_parameter_sets({iface: {} for iface in system}, ssp_dir=ssp_dir, system=system)
+    if not implementations:
+        written += update_variants(ssp_dir)
+    return written
+
+
+# -- variants: one SSD per alternative implementation --------------------------------------
+VARIANTS = "variants"
+#: source prefix of a parameter inherited from the baseline's .ssv
+INHERITED = "as in parameters/{fmu}.ssv: "
+
+
+def variant_keys() -> list[tuple[str, str]]:
+    """(interface, implementation) of every non-baseline registry entry."""
+    return [k for k in _components.REGISTRY if k[1] != "baseline"]
+
+
+def alternative_parameter_values(iface: str, impl: str, ssp_dir=None) -> dict[str, tuple[float, str]]:
+    """Every parameter value of implementation ``impl`` of ``iface`` with its source:
+
+    * a parameter the baseline also has takes the baseline .ssv's value, its
+      source prefixed ``as in parameters/<Baseline>.ssv:`` (so a recalibrated
+      baseline carries over), unless the implementation's own .ssv gives it
+      another source (a value of its own, kept);
+    * parameters the implementation derives from the baseline's values (its
+      classmethod ``from_baseline(values) -> {name: (value, source)}``, e.g.
+      the lumped aerodynamic areas) are recomputed;
+    * the implementation's other parameters keep their value in its .ssv, or
+      start at their declared value and source."""
+    ssp_dir = Path(ssp_dir) if ssp_dir is not None else SSP_DIR
+    cls = _components.component_class(iface, impl)
+    base_cls = _components.component_class(iface)
+    base_path = ssp_dir / "parameters" / f"{iface}.ssv"
+    baseline = read_parameter_set(base_path, base_cls) if base_path.exists() else {}
+    base_decl = {v.name: v for v in base_cls.PARAMETERS}
+    own_path = ssp_dir / "parameters" / f"{_fmu_name(iface, cls)}.ssv"
+    decl = {v.name for v in cls.PARAMETERS}
+    current = {k: v for k, v in _read_lenient(own_path).items() if k in decl} if own_path.exists() else {}
+    mark = INHERITED.format(fmu=iface)
+    hook = getattr(cls, "from_baseline", None)
+    derived = hook({k: val for k, (val, _) in baseline.items()}) if hook else {}
+    out = {}
+    for v in cls.PARAMETERS:
+        cur = current.get(v.name)
+        shared = v.name in baseline and base_decl[v.name].unit == v.unit
+        if v.name in derived:
+            out[v.name] = derived[v.name]
+        elif shared and (cur is None or cur[1].startswith(mark)):
+            value, src = baseline[v.name]
+            out[v.name] = (value, mark + src)
+        elif cur is not None:
+            out[v.name] = cur
+        else:
+            out[v.name] = (v.start, v.source)
+    return out
+
+
+def update_variants(ssp_dir=None) -> list[Path]:
+    """For each alternative implementation (e.g. RearTire transient): its
+    parameter set ``parameters/RearTire_transient.ssv``
+    (:func:`alternative_parameter_values`) and the variant SSD
+    ``variants/RearTire_transient.ssd`` (the system with that one component
+    replaced; connections from ``SystemStructure.ssd``; paths relative to
+    the variants folder).  ``topfuel run --ssp RearTire_transient`` runs it."""
+    ssp_dir = Path(ssp_dir) if ssp_dir is not None else SSP_DIR
+    ssd_src = ssp_dir / SSD_NAME
+    connections = connections_element(ssd_src)
+    written = []
+    for iface, impl in variant_keys():
+        system = system_components({iface: impl})
+        values = alternative_parameter_values(iface, impl, ssp_dir)
+        written += write_parameter_sets({iface: {k: v for k, (v, _) in values.items()}},
+                                        sources={iface: {k: s for k, (_, s) in values.items()}},
+                                        ssp_dir=ssp_dir, system=system)
+        problems = check_connections(system, read_connections(ssd_src))
+        if problems:
+            raise InputError(f"{ssd_src} with {iface} {impl}: " + "; ".join(problems))
+        target = ssp_dir / VARIANTS / f"{_fmu_name(iface, system[iface])}.ssd"
+        target.parent.mkdir(parents=True, exist_ok=True)
+        target.write_bytes(render_ssd(system, connections, prefix="../", name=f"topfuel {iface} {impl}"))
+        written.append(target)
+    return written
 
 
 # -- SSV ----------------------------------------------------------------------------------
@@ -281,6 +363,25 @@ def write_parameter_sets(values_by_component, sources=None, ssp_dir=None, system
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_bytes(render_parameter_set(cls, current))
         written.append(path)
+        if cls.implementation == "baseline":
+            written += _refresh_alternatives(iface, ssp_dir)
+    return written
+
+
+def _refresh_alternatives(iface: str, ssp_dir: Path) -> list[Path]:
+    """After a baseline .ssv changed: the existing parameter sets of its
+    alternative implementations take over the inherited and derived values."""
+    written = []
+    for key in variant_keys():
+        if key[0] != iface:
+            continue
+        system = system_components({iface: key[1]})
+        path = ssp_dir / "parameters" / f"{_fmu_name(iface, system[iface])}.ssv"
+        if path.exists():
+            values = alternative_parameter_values(iface, key[1], ssp_dir)
+            written += write_parameter_sets({iface: {k: v for k, (v, _) in values.items()}},
+                                            sources={iface: {k: src for k, (_, src) in values.items()}},
+                                            ssp_dir=ssp_dir, system=system)
     return written
 
 

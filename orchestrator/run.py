@@ -15,7 +15,7 @@ from ..race import STAGE_FT, build_timeslip, timing_points
 from ..reference import RunResult
 from .master import Master, MasterOptions
 from .observers import Crossings, ModeEvents, Progress, Recorder
-from .ssp import SystemSpec, load_system
+from .ssp import SystemSpec, load_system, use_implementations
 
 
 def _source_hash() -> str:
@@ -98,6 +98,30 @@ def check_interfaces(spec: SystemSpec, fmus: dict[str, Path]) -> None:
         raise InputError(head + ":\n  " + "\n  ".join(problems))
 
 
+def _fmu_replacements(spec: SystemSpec, fmu_overrides: dict | None, logger=None) -> SystemSpec:
+    """``--fmu RearTire=other.fmu``: the component becomes that FMU's model
+    (modelDescription modelName).  The same model as the SSD's keeps the SSD's
+    parameter bindings; another model is bound to its own parameters/<model>.ssv
+    if there is one, else runs on its own start values (said through ``logger``).
+    An unreadable or missing FMU is left to ``check_interfaces`` to report."""
+    from fmpy import read_model_description
+
+    from .ssp import parameter_set_path, replace_component
+
+    for name, path in (fmu_overrides or {}).items():
+        path = Path(path)
+        try:
+            model = read_model_description(str(path)).modelName
+        except Exception:
+            spec = replace_component(spec, name, Path(spec.components[name].source_text).stem, source=path)
+            continue
+        if Path(spec.components[name].source_text).stem != model and parameter_set_path(spec, model) is None and logger:
+            logger(f"component {name}: {path.name} is model {model!r}, no parameters/{model}.ssv: "
+                   "it runs on its own start values")
+        spec = replace_component(spec, name, model, source=path, require_parameters=False)
+    return spec
+
+
 def simulate(ssp=None, options: MasterOptions | None = None, params: dict | None = None,
              fmu_overrides: dict | None = None, use: dict | None = None, track_length: float = 1320.0,
              out_dir=None, in_process: bool = False, progress: bool = False, logger=None) -> RunResult:
@@ -112,6 +136,14 @@ def simulate(ssp=None, options: MasterOptions | None = None, params: dict | None
     for cname in list(params) + list(fmu_overrides or {}) + list(use or {}):
         if cname not in spec.components:
             raise InputError(f"the system {spec.path} has no component {cname!r} (has {', '.join(spec.components)})")
+    both = sorted(set(fmu_overrides or {}) & set(use or {}))
+    if both:
+        raise InputError(f"component {both[0]}: both --use and --fmu given; choose one")
+    if in_process and fmu_overrides:
+        raise InputError("--fmu needs the FMI co-simulation: it cannot be combined with --in-process")
+    spec = use_implementations(spec, use)
+    if not in_process:
+        spec = _fmu_replacements(spec, fmu_overrides, logger)
     out = Path(out_dir) if out_dir else None
     if out:
         out.mkdir(parents=True, exist_ok=True)

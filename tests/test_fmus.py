@@ -24,6 +24,7 @@ from topfuel.fmus.build import fmu_name, module_name, package_name
 from topfuel.fmus.slave import TopfuelSlave, layout
 
 NAMES = [fmu_name(*key) for key in REGISTRY]
+KEYS = dict(zip(NAMES, REGISTRY))          # FMU name -> (interface, implementation)
 
 
 # -- the slave class called directly (no FMI layer) ---------------------------------------
@@ -185,7 +186,7 @@ def test_four_fmus_in_one_process_and_two_instances(fmu_dir):
         assert all(math.isfinite(x) for x in a + b)
         assert b[outs.index("speed")] > a[outs.index("speed")] + 1e-3
         for name, h in hosts.items():
-            vals = h.get(*[v.name for v in component_class(name).OUTPUTS])
+            vals = h.get(*[v.name for v in component_class(*KEYS[name]).OUTPUTS])
             vals = vals if isinstance(vals, list) else [vals]
             assert all(math.isfinite(x) for x in vals), name
             assert not [m for s, _, m in h.logs if s >= 2], name

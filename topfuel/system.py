@@ -13,7 +13,7 @@ import numpy as np
 
 from .components import component_class
 from .errors import InputError
-from .orchestrator.ssp import SystemSpec, load_system
+from .orchestrator.ssp import SystemSpec, load_system, use_implementations
 
 
 def parse_param_overrides(items) -> dict[str, dict[str, float]]:
@@ -39,6 +39,8 @@ class ComponentSystem:
         self.spec = spec if spec is not None else load_system()
         overrides = overrides or {}
         use = use or {}
+        if use:   # each implementation with its own parameter set (parameters/<FMU>.ssv)
+            self.spec = use_implementations(self.spec, use)
         for cname in overrides:
             if cname not in self.spec.components:
                 raise InputError(f"--param: the system has no component {cname!r}")

@@ -1,0 +1,141 @@
+"""Rear tire whose traction follows a Pacejka "magic formula" (implementation "pacejka").
+
+The baseline's traction ratio (thesis 5.3, Fig. 5.11) is piecewise linear in
+the slip ratio s: (0, 0) -> (s_peak, mu_peak(v)) -> (1, 0.6 mu_peak(v)).
+Here the shape is the magic formula (Pacejka & Bakker, SAE 870421; Pacejka,
+*Tire and Vehicle Dynamics*, eq. 4.49)
+
+    mu(s, v) = D(v) sin(C atan(B s - E (B s - atan(B s))))
+
+* D(v) = traction_scale * mu_peak(v): the baseline's speed-dependent peak
+  table (the quasi-static inverse), interpolated in the same way, so the
+  peak value at every speed is preserved exactly (the formula's maximum is
+  D for 1 < C < 2);
+* B, C, E are one shape for all speeds, fitted by least squares
+  (``fit_magic_formula``, scipy) to the piecewise curve divided by its peak
+  on 0 <= s <= 1, the range of the thesis' curves.  The fit is reproducible:
+  ``fit_magic_formula()`` returns the constants below (a test checks it).
+
+The formula is smooth: its maximum moves from s = 0.10 to s = 0.18 and it is
+0.88 of the peak at s = 0.10 (a piecewise-linear corner cannot be matched by
+it); beyond s = 1 it keeps falling towards D sin(C pi/2) (0.40 D) where the
+baseline holds 0.6 D.  Everything else is the baseline's (inherited from
+``rear_tire.RearTire``): slip definition 5.17 with its standstill
+regularisation, radius 6.24, inertia 6.56-6.60, load 5.15-5.16, axle 3.29-3.30.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .base import P, floats, interp_linear
+from .rear_tire import MPH, TRACTION_SPEEDS_MPH, RearTire, traction_ratio
+
+#: least-squares fit of the magic formula to the thesis-5.3 curve (slip_peak 0.10,
+#: 60 % of the peak at s = 1) on 0 <= s <= 1: ``fit_magic_formula()`` reproduces them
+MF_B, MF_C, MF_E = 7.267479, 1.741331, 0.199511
+#: bounds on the fit error against the piecewise curve, as fractions of the peak
+#: (measured: RMS 0.02958, max 0.12194 at the corner s = 0.10)
+FIT_RMS, FIT_MAX = 0.030, 0.122
+
+
+def magic_formula(slip, B, C, E):
+    """sin(C atan(B s - E (B s - atan(B s)))): the traction ratio divided by its peak D
+    (``slip`` a float, or an array)."""
+    if isinstance(slip, np.ndarray):
+        bs = B * slip
+        return np.sin(C * np.arctan(bs - E * (bs - np.arctan(bs))))
+    bs = B * slip
+    return math.sin(C * math.atan(bs - E * (bs - math.atan(bs))))
+
+
+def fit_magic_formula(slip_peak: float = 0.10, ratio_at_one: float = 0.60, s_max: float = 1.0, n: int = 1001):
+    """Least-squares (B, C, E) of the magic formula to the baseline's
+    piecewise-linear traction curve divided by its peak (``rear_tire.traction_ratio``),
+    on ``n`` evenly spaced slips in [0, s_max]; C kept in [1, 2] (peak = D)
+    and E <= 1 (the formula's validity range).  Returns (B, C, E, rms, max)
+    with the errors as fractions of the peak."""
+    from scipy.optimize import least_squares
+
+    s = np.linspace(0.0, s_max, n)
+    ones = [1.0] * len(TRACTION_SPEEDS_MPH)
+    target = np.array([traction_ratio(x, 0.0, ones, slip_peak, ratio_at_one) for x in s])
+    fit = least_squares(lambda q: magic_formula(s, *q) - target, x0=[10.0, 1.6, 0.0],
+                        bounds=([0.0, 1.0, -np.inf], [np.inf, 2.0, 1.0]), xtol=1e-14, ftol=1e-14, gtol=1e-14)
+    err = magic_formula(s, *fit.x) - target
+    B, C, E = (float(v) for v in fit.x)
+    return B, C, E, float(np.sqrt(np.mean(err * err))), float(np.max(np.abs(err)))
+
+
+_FIT_SOURCE = ("computed: least-squares fit of the magic formula to the thesis 5.3 piecewise curve "
+               "(slip_peak 0.10, 60% at s = 1, 0 <= s <= 1) by rear_tire_pacejka.fit_magic_formula")
+_DROPPED = ("slip_peak", "ratio_at_slip_one")
+
+
+class RearTirePacejka(RearTire):
+    implementation = "pacejka"
+    description = ("Rear tires, wheels, axle and drive-train rotation; magic-formula traction fitted to "
+                   "the thesis' curves, variable radius, stiffness and inertia")
+
+    PARAMETERS = tuple(v for v in RearTire.PARAMETERS if v.name not in _DROPPED) + (
+        P("mf_B", "1", MF_B, "magic formula stiffness factor B", _FIT_SOURCE, positive=True),
+        P("mf_C", "1", MF_C, "magic formula shape factor C (1 < C < 2: the peak equals D)", _FIT_SOURCE, min=1.0, max=2.0),
+        P("mf_E", "1", MF_E, "magic formula curvature factor E", _FIT_SOURCE, max=1.0),
+    )
+
+    @classmethod
+    def from_baseline(cls, values: dict) -> dict[str, tuple[float, str]]:
+        """mf_B, mf_C, mf_E fitted to the baseline's curve shape (its slip_peak and
+        ratio_at_slip_one in ``values``), for ``fmus.ssp.update_variants``."""
+        decl = {v.name: v.start for v in RearTire.PARAMETERS}
+        sp = values.get("slip_peak", decl["slip_peak"])
+        r1 = values.get("ratio_at_slip_one", decl["ratio_at_slip_one"])
+        if (sp, r1) == (decl["slip_peak"], decl["ratio_at_slip_one"]):
+            (B, C, E), src = (MF_B, MF_C, MF_E), _FIT_SOURCE     # the cached fit (a test re-fits it)
+        else:
+            B, C, E = fit_magic_formula(sp, r1)[:3]
+            src = _FIT_SOURCE.replace("(slip_peak 0.10, 60% at s = 1,", f"(slip_peak {sp:g}, {100 * r1:g}% at s = 1,")
+        return {"mf_B": (B, src), "mf_C": (C, src), "mf_E": (E, src)}
+
+    def setup(self):
+        p = self.p
+        self._D = tuple(getattr(p, f"mu_peak_{v}") * p.traction_scale for v in TRACTION_SPEEDS_MPH)
+
+    def traction_ratio(self, slip, speed):
+        """mu(s, v) = D(v) MF(s): odd in s, D interpolated as the baseline's peak."""
+        D = interp_linear(abs(speed) / MPH, TRACTION_SPEEDS_MPH, self._D)
+        return D * magic_formula(float(slip), self.p.mf_B, self.p.mf_C, self.p.mf_E)
+
+    def _tire(self, omega, v, h, hdot):
+        p = self.p
+        r3 = self.free_radius(omega)                                            # 6.24
+        k = self.vertical_stiffness(omega)
+        N = k * (r3 - h) - p.damping * hdot                                     # 5.15
+        if N < 0.0 or h >= r3:
+            N = 0.0
+        a = p.load_offset_factor * math.sqrt(max(r3 * r3 - h * h, 0.0))        # 5.16
+        slip = (omega * h - v) / max(abs(v), p.slip_speed_eps)                  # 5.17
+        mu = self.traction_ratio(slip, v)
+        return r3, k, N, a, slip, mu, mu * N
+
+    def _wheel_accel(self, omega, T, I_lock, Fx, N, a, h):
+        p = self.p
+        I_spin = self.spin_inertia(omega)
+        I_dt = I_spin + (p.inertia_driveline + I_lock) * p.final_drive ** 2     # 3.30
+        alpha = (p.efficiency * p.final_drive * T - Fx * h - N * a) / I_dt      # 3.29
+        return alpha, I_spin, I_dt
+
+    def derivatives(self, t, x, u):
+        omega = float(x[0])
+        T, I_lock, v, h, hdot = floats(u)
+        r3, k, N, a, slip, mu, Fx = self._tire(omega, v, h, hdot)
+        return np.array([self._wheel_accel(omega, T, I_lock, Fx, N, a, h)[0]])
+
+    def outputs(self, t, x, u):
+        omega = float(x[0])
+        T, I_lock, v, h, hdot = floats(u)
+        r3, k, N, a, slip, mu, Fx = self._tire(omega, v, h, hdot)
+        alpha, I_spin, I_dt = self._wheel_accel(omega, T, I_lock, Fx, N, a, h)
+        n = self.p.final_drive
+        return np.array([Fx, N, a, omega, r3, slip, mu, n * omega, n * alpha, I_spin * alpha, k, I_dt])
