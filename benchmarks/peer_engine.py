@@ -1,0 +1,136 @@
+"""Benchmark: the peer engine (libcosim, Open Simulation Platform) beside
+`topfuel run`'s defaults, on the same FMUs (one .ssp for both).
+
+Prints one table:
+- the reference (monolithic LSODA, rtol 1e-8): elapsed time and wall time;
+- `topfuel run` with its defaults (Gauss-Seidel chassis first, first-order
+  hold, 10 ms with a 1 ms launch step for 0.3 s);
+- the peer (libcosim: Jacobi, zero-order hold, fixed step) over a scan of
+  steps, spinning runs marked; its best stable step (the largest step that
+  does not spin) and our default step (10 ms) are flagged;
+- `topfuel run --algorithm jacobi --hold 0` (no multirate) at the same steps,
+  for the scheme the peer implements;
+- at --explain-step (0.5 ms, the step of tests/test_peer_engine.py): the
+  difference peer -> topfuel taken apart, one call-sequence difference at a
+  time (topfuel.peer.simulate_sequence over topfuel's own FMU units).
+Columns: elapsed-time error and 1320-ft trap-speed error against the
+reference, tire spin, wall time (load + run + time slip, best of --repeat).
+
+Usage: python benchmarks/peer_engine.py [--steps 0.25,0.5,...] [--repeat 1] [--ssp PATH]
+Runs are sequential in one process (the FMUs are Python: one core each).
+"""
+import argparse
+import os
+import sys
+
+from topfuel.orchestrator.master import MasterOptions
+from topfuel.orchestrator.run import simulate
+from topfuel.peer import default_ssp, simulate_peer, simulate_sequence
+from topfuel.reference import simulate_reference
+
+DEFAULT_STEPS = "0.25,0.5,0.6,0.7,0.8,0.9,1,2,5,10"
+
+
+def best(fn, repeat):
+    runs = [fn() for _ in range(repeat)]
+    return min(runs, key=lambda r: r.wall_time)
+
+
+def row(label, step_ms, res, ref, note=""):
+    s, r = res.timeslip, ref.timeslip
+    et, mph = s.elapsed_time, s.finish_mph
+    det = f"{1e3 * (et - r.elapsed_time):+9.2f}" if et is not None else "      n/a"
+    dmph = f"{mph - r.finish_mph:+8.3f}" if mph is not None else "     n/a"
+    ets = f"{et:8.4f}" if et is not None else "     n/a"
+    spin = "SPIN" if s.tire_spin else "no"
+    print(f"{label:<34} {step_ms:>8} {ets} {det} {dmph} {spin:>5} {res.wall_time:8.2f}  {note}", flush=True)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--steps", default=DEFAULT_STEPS, help="peer steps to scan [ms], comma separated")
+    ap.add_argument("--repeat", type=int, default=1, help="runs per setting (best wall time kept)")
+    ap.add_argument("--ssp", default=None, help=".ssp to run (default: packaged from this source tree)")
+    ap.add_argument("--no-jacobi", action="store_true", help="skip topfuel's own Jacobi/zero-order-hold runs")
+    ap.add_argument("--explain-step", type=float, default=0.5, help="step [ms] of the decomposition (0: skip it)")
+    a = ap.parse_args()
+    steps = [float(x) for x in a.steps.split(",")]
+    ssp = a.ssp or default_ssp()
+    print(f"system: {ssp}")
+    ref = simulate_reference(rtol=1e-8, atol=1e-9)
+    print(f"{'run':<34} {'step ms':>8} {'ET s':>8} {'dET ms':>9} {'dmph':>8} {'spin':>5} {'wall s':>8}")
+    print(f"{'reference (LSODA, rtol 1e-8)':<34} {'-':>8} {ref.timeslip.elapsed_time:8.4f} {'':>9} {'':>8} "
+          f"{'no' if not ref.timeslip.tire_spin else 'SPIN':>5} {ref.wall_time:8.2f}")
+    d = MasterOptions()
+    ours = best(lambda: simulate(ssp, MasterOptions()), a.repeat)
+    row("topfuel run (defaults)", f"{d.step * 1e3:g}", ours, ref,
+        f"gauss-seidel, hold {d.hold}, launch {d.launch_step * 1e3:g} ms for {d.launch_duration:g} s")
+    peer = {}
+    for h in steps:
+        peer[h] = best(lambda: simulate_peer(ssp, step=h * 1e-3), a.repeat)
+    stable = [h for h in steps if not peer[h].timeslip.tire_spin and peer[h].timeslip.elapsed_time is not None]
+    best_h = max(stable) if stable else None
+    for h in steps:
+        notes = []
+        if h == best_h:
+            notes.append("peer's best stable step")
+        if abs(h * 1e-3 - d.step) < 1e-12:
+            notes.append("our default step")
+        row("peer: libcosim (jacobi, hold 0)", f"{h:g}", peer[h], ref, ", ".join(notes))
+    if not a.no_jacobi:
+        for h in steps:
+            o = best(lambda: simulate(ssp, MasterOptions(step=h * 1e-3, algorithm="jacobi", hold=0,
+                                                           launch_step=h * 1e-3)), a.repeat)
+            p = peer[h].timeslip
+            diff = ""
+            if o.timeslip.elapsed_time is not None and p.elapsed_time is not None:
+                diff = f"ET - peer {1e3 * (o.timeslip.elapsed_time - p.elapsed_time):+.2f} ms"
+            row("topfuel run --algorithm jacobi --hold 0", f"{h:g}", o, ref, diff)
+    if best_h is not None:
+        p = peer[best_h]
+        print(f"peer at its best stable step {best_h:g} ms: ET error "
+              f"{1e3 * (p.timeslip.elapsed_time - ref.timeslip.elapsed_time):+.2f} ms in {p.wall_time:.2f} s wall; "
+              f"topfuel run defaults: {1e3 * (ours.timeslip.elapsed_time - ref.timeslip.elapsed_time):+.2f} ms "
+              f"in {ours.wall_time:.2f} s wall ({p.wall_time / ours.wall_time:.1f}x less wall time)")
+    else:
+        print("the peer spins at every scanned step")
+    if a.explain_step > 0:
+        explain(ssp, a.explain_step * 1e-3)
+
+
+MARKS = ("60", "330", "660", "1000", "1320")
+
+
+def explain(ssp, h):
+    """peer -> topfuel run --algorithm jacobi --hold 0, one difference at a time."""
+    print(f"\ndifference peer -> topfuel (jacobi, hold 0) at {h * 1e3:g} ms, one call-sequence change at a time")
+    chain = [
+        ("peer engine (libcosim)", lambda: simulate_peer(ssp, step=h)),
+        ("libcosim sequence on topfuel units", lambda: simulate_sequence(ssp, step=h)),
+        ("+ topfuel initialization", lambda: simulate_sequence(ssp, step=h, init="topfuel")),
+        ("+ feed-through refresh", lambda: simulate_sequence(ssp, step=h, init="topfuel", refresh=True)),
+        ("+ time k*h, constant h", lambda: simulate_sequence(ssp, step=h, init="topfuel", refresh=True,
+                                                               libcosim_time=False)),
+        ("topfuel run --algorithm jacobi --hold 0",
+         lambda: simulate(ssp, MasterOptions(step=h, algorithm="jacobi", hold=0, launch_step=h))),
+    ]
+    print(f"{'run':<40} " + " ".join(f"{m + ' ft':>10}" for m in MARKS) + f" {'1320 mph':>10}   change vs row above")
+    prev = None
+    for label, fn in chain:
+        s = fn().timeslip
+        cells = " ".join(f"{s.times_s[m]:10.6f}" if s.times_s[m] is not None else f"{'n/a':>10}" for m in MARKS)
+        note = ""
+        if prev is not None:
+            d = [abs(s.times_s[m] - prev.times_s[m]) for m in MARKS
+                 if s.times_s[m] is not None and prev.times_s[m] is not None]
+            note = f"max |d| {max(d) * 1e3:.6f} ms" if d else ""
+        print(f"{label:<40} {cells} {s.finish_mph if s.finish_mph is not None else float('nan'):10.4f}   {note}",
+              flush=True)
+        prev = s
+
+
+if __name__ == "__main__":
+    main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0)      # pythonfmu 0.7.0 use-after-free at interpreter exit (TOOLCHAIN.md)

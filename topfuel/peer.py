@@ -1,0 +1,337 @@
+"""Run the shipped .ssp, unchanged, in an independent co-simulation engine:
+libcosim of the Open Simulation Platform (PyPI ``libcosimpy``).
+
+    topfuel peer [--ssp build/topfuel.ssp] [--step 0.001] [--json] [--out DIR]
+
+libcosim loads the .ssp itself (its own SSD parser, its own FMU loader, the
+component-level .ssv parameter sets) and steps it with its fixed-step
+algorithm: Jacobi with zero-order hold (all FMUs step in parallel from the
+outputs of the last communication point; the ``*_rate`` inputs stay
+unconnected, so at 0).  This module only watches: after every step it reads
+every output of every FMU through a libcosim last-value observer, feeds the
+rows to the same observers the topfuel master uses (``Recorder``,
+``Crossings``, ``ModeEvents``) and builds the time slip with
+``topfuel.race.build_timeslip``.  No physics and no stepping here.
+
+Without ``--ssp`` the .ssp is packaged from the FMUs of this source tree
+(the FMU cache of ``topfuel run``) exactly as ``topfuel build`` does.
+
+How it differs from ``topfuel run --algorithm jacobi --hold 0`` is measured
+in tests/test_peer_engine.py and explained in docs/peer_engine.md.
+"""
+from __future__ import annotations
+
+import ctypes
+import time as _time
+from pathlib import Path
+
+from .errors import InputError, SimulationError
+from .race import STAGE_FT, build_timeslip, timing_points
+from .reference import RunResult
+
+NS = 1_000_000_000          # libcosim time unit: integer nanoseconds
+
+
+def default_ssp() -> Path:
+    """The .ssp of this source tree: FMUs from ``fmu_cache()`` and the
+    parameter sets of ssp/, packaged by ``fmus.build.build_ssp`` (what
+    ``topfuel build`` writes) into the cache folder."""
+    from .fmus.build import build_ssp
+    from .orchestrator.run import fmu_cache
+
+    d = fmu_cache()
+    # packaged anew each time (~0.1 s): the parameter sets in ssp/ are not part of the FMU cache key
+    return build_ssp(d / "ssp", fmu_paths={p.stem: p for p in d.glob("*.fmu")})
+
+
+class _Unit:
+    """What the observers need of a unit: its output names."""
+
+    def __init__(self, outputs):
+        self.outputs = outputs
+
+
+class PeerView:
+    """The observers' view of a libcosim execution: ``names``, ``units[i].outputs``
+    and ``y`` (every unit's outputs at the last communication point), the same
+    attributes they read from ``orchestrator.master.Master``."""
+
+    def __init__(self, execution, observer):
+        from libcosimpy.CosimEnums import CosimVariableCausality, CosimVariableType
+
+        self.execution, self.observer = execution, observer
+        infos = sorted(execution.slave_infos(), key=lambda s: s.index)
+        self.names = [s.name.decode() for s in infos]
+        self.index = [s.index for s in infos]
+        self.units, self._refs = [], []
+        for k, si in enumerate(self.index):
+            outs = [v for v in execution.slave_variables(si) if v.causality == CosimVariableCausality.OUTPUT.value]
+            bad = [v.name.decode() for v in outs if v.type != CosimVariableType.REAL.value]
+            if bad:
+                raise InputError(f"peer engine: {self.names[k]} has outputs of a type other than Real: {', '.join(bad)}")
+            self.units.append(_Unit([v.name.decode() for v in outs]))
+            self._refs.append([v.reference for v in outs])
+        self.y = [None] * len(self.names)
+
+    def read(self):
+        for k, (si, refs) in enumerate(zip(self.index, self._refs)):
+            self.y[k] = self.observer.last_real_values(si, refs)
+
+    def read_initial(self, ts_observer):
+        """Outputs at t = 0 (after libcosim's initialization) from a time-series
+        observer, read through libcosimc directly (libcosimpy's sample reader
+        drops samples whose step number is 0)."""
+        from libcosimpy._internal import libcosimc
+
+        f = libcosimc().cosim_observer_slave_get_real_samples
+        f.restype = ctypes.c_int64
+        out = []
+        for si, refs in zip(self.index, self._refs):
+            row = []
+            for r in refs:
+                v, s, t = ctypes.c_double(), ctypes.c_int64(-1), ctypes.c_int64(-1)
+                n = f(ts_observer.ptr(), ctypes.c_int(si), ctypes.c_uint32(r), ctypes.c_int64(0), ctypes.c_size_t(1),
+                      ctypes.byref(v), ctypes.byref(s), ctypes.byref(t))
+                if n != 1 or s.value != 0:
+                    raise SimulationError(f"peer engine: no initial sample of {self.names[si]} value reference {r}")
+                row.append(v.value)
+            out.append(row)
+        return out
+
+
+def simulate_peer(ssp=None, step: float = 0.001, stop_time: float = 8.0, track_length: float = 1320.0,
+                  out_dir=None) -> RunResult:
+    """Run the .ssp in libcosim at a fixed ``step`` [s] until one step after
+    the finish line or ``stop_time``; return the same ``RunResult`` as
+    ``topfuel.orchestrator.run.simulate`` (signals, time slip, wall time)."""
+    try:
+        from libcosimpy.CosimEnums import CosimVariableType
+        from libcosimpy.CosimExecution import CosimExecution
+        from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+        from libcosimpy.CosimObserver import CosimObserver
+        from libcosimpy._internal import get_last_error_message
+    except ImportError:
+        raise InputError("the peer engine needs libcosimpy: pip install libcosimpy "
+                         "(it is in the 'test' extra: pip install -e '.[test]')") from None
+    from .orchestrator.observers import Crossings, ModeEvents, Recorder
+
+    step_ns = int(round(step * NS))
+    if not (step > 0 and abs(step_ns - step * NS) < 1e-3):
+        raise InputError(f"--step {step}: must be a positive whole number of nanoseconds")
+    ssp = Path(ssp) if ssp is not None else default_ssp()
+    if not ssp.is_file():
+        raise InputError(f"--ssp {ssp}: no such file (build one with `topfuel build`)")
+    log_output_level(CosimLogLevel.ERROR)
+    wall0 = _time.perf_counter()
+    try:
+        execution = CosimExecution.from_ssp_file(str(ssp), step_size=step_ns)
+    except AssertionError as exc:
+        raise InputError(f"{ssp}: libcosim could not load it: {exc}") from None
+    last = CosimObserver.create_last_value()
+    execution.add_observer(last)
+    view = PeerView(execution, last)
+    first = CosimObserver.create_time_series()
+    execution.add_observer(first)
+    for si, refs in zip(view.index, view._refs):
+        for r in refs:
+            first.start_time_series(si, r, CosimVariableType.REAL)
+
+    out = Path(out_dir) if out_dir else None
+    if out:
+        out.mkdir(parents=True, exist_ok=True)
+    marks = [STAGE_FT] + [STAGE_FT + d for d in timing_points(track_length)]
+    rec = Recorder(out / "results.csv" if out else None)
+    cross = Crossings(marks, STAGE_FT + track_length)
+    modes = ModeEvents()
+    observers = [rec, cross, modes]
+    for ob in observers:
+        ob.start(view)
+    n_steps = int(round(stop_time / step))
+    failure = None
+    t = 0.0
+    try:
+        for k in range(1, n_steps + 1):
+            if not execution.step(1):
+                raise SimulationError(f"peer engine: step to t = {k * step_ns / NS:.6f} s failed: "
+                                      f"{get_last_error_message()}")
+            if k == 1:
+                view.y = view.read_initial(first)
+                for ob in observers:
+                    ob.observe(0.0, view)
+                for si, refs in zip(view.index, view._refs):
+                    for r in refs:
+                        first.stop_time_series(si, r, CosimVariableType.REAL)
+            t = execution.status().current_time / NS
+            view.read()
+            if any([ob.observe(t, view) for ob in observers]):
+                break
+    except SimulationError as exc:
+        failure = exc
+    finally:
+        for ob in observers:
+            ob.finish(t, view)
+    signals = rec.signals()
+    slip = build_timeslip(cross.times, track_length, signals, [str(failure)] if failure else [])
+    res = RunResult(signals, modes.events, slip, _time.perf_counter() - wall0,
+                    {"engine": "libcosim (libcosimpy)", "algorithm": "jacobi", "hold": 0, "step": step,
+                     "ssp": str(ssp)})
+    if out:
+        from .results import write_results
+        write_results(res, out, title=f"libcosim, Jacobi, zero-order hold, step {step * 1e3:g} ms", csv_name=None)
+    if failure:
+        failure.result = res
+        raise failure
+    return res
+
+
+# -- explaining the difference: libcosim's call sequence on topfuel's own units ---------------
+#
+# libcosim's fixed_step_algorithm (libcosim src/cosim/algorithm/fixed_step_algorithm.cpp and
+# slave_simulator.cpp), as it drives FMI 2 co-simulation FMUs:
+#   initialization: setupExperiment + enterInitializationMode; read outputs; then N - 1 more
+#     Jacobi iterations (set every input from the others' last outputs, read outputs), N = the
+#     number of FMUs; set inputs once more, exitInitializationMode, read outputs;
+#   step k: set every input from the outputs read after step k-1, doStep(t_k, h_k), read outputs
+#     (direct-feedthrough outputs therefore still reflect the inputs held over the step);
+#   time in integer nanoseconds: t_k = k*h_ns / 1e9 and h_k = t_{k+1} - t_k in double.
+# topfuel's Master differs in three places, each switchable here:
+#   ``init="topfuel"``: 3 Gauss-Seidel exchanges before and 2 after exitInitializationMode;
+#   ``refresh=True``: after each step, inputs are set again and outputs re-read in unit order, so
+#     that feed-through outputs (traction on vehicle speed) belong to the communication point;
+#   ``libcosim_time=False``: t_k = k*h, constant h.
+# With every switch on libcosim's side the run is bit-identical to the peer engine's.
+
+def _sequence_master_class():
+    from .orchestrator.master import Master
+
+    class LibcosimSequence(Master):
+        init_mode = "libcosim"
+        refresh = False
+
+        def _jacobi_inputs(self):
+            new = []
+            for i in range(len(self.units)):
+                ui = list(self.u[i])
+                for dn, si, so in self.feeds[i]:
+                    ui[dn] = self.y[si][so]
+                new.append(ui)
+            return new
+
+        def initialize(self, t0=0.0):
+            if self.init_mode == "topfuel":
+                return super().initialize(t0)
+            for unit in self.units:
+                unit.initialize(t0, self.opt.stop_time)
+            self.y = [list(u.get_outputs()) for u in self.units]
+            for _ in range(len(self.units) - 1):
+                self.u = self._jacobi_inputs()
+                for unit, ui in zip(self.units, self.u):
+                    unit.set_inputs(ui, None)
+                self.y = [list(u.get_outputs()) for u in self.units]
+            self.u = self._jacobi_inputs()
+            for unit, ui in zip(self.units, self.u):
+                unit.set_inputs(ui, None)
+                unit.exit_initialization()
+            self.y = [list(u.get_outputs()) for u in self.units]
+
+        def step(self, t, h, foh=False):
+            if self.refresh:
+                return super().step(t, h, False)
+            self.u = self._jacobi_inputs()
+            for unit, ui in zip(self.units, self.u):
+                unit.set_inputs(ui, None)
+                unit.do_step(t, h)
+            self.y = [list(u.get_outputs()) for u in self.units]
+            return False
+
+    return LibcosimSequence
+
+
+def simulate_sequence(ssp=None, step: float = 0.001, stop_time: float = 8.0, track_length: float = 1320.0,
+                      init: str = "libcosim", refresh: bool = False, libcosim_time: bool = True) -> RunResult:
+    """Jacobi, zero-order hold, over topfuel's own FMU units (fmpy), with
+    libcosim's call sequence or topfuel's in each of the three places where
+    they differ (see above).  ``init="topfuel", refresh=True,
+    libcosim_time=False`` is ``topfuel run --algorithm jacobi --hold 0``."""
+    from .orchestrator.master import MasterOptions
+    from .orchestrator.observers import Crossings, ModeEvents, Recorder
+    from .orchestrator.run import check_interfaces
+    from .orchestrator.ssp import load_system
+    from .orchestrator.units import FMUUnit
+
+    if init not in ("libcosim", "topfuel"):
+        raise InputError(f"init {init!r}: use 'libcosim' or 'topfuel'")
+    wall0 = _time.perf_counter()
+    spec = load_system(Path(ssp) if ssp is not None else default_ssp())
+    fmus = {n: cs.source for n, cs in spec.components.items()}
+    check_interfaces(spec, fmus)
+    units = {}
+    try:
+        for n, cs in spec.components.items():
+            units[n] = FMUUnit(n, fmus[n], dict(cs.parameters))
+        opt = MasterOptions(step=step, algorithm="jacobi", hold=0, launch_step=step, stop_time=stop_time)
+        m = _sequence_master_class()(units, spec.connections, opt)
+        m.init_mode, m.refresh = init, refresh
+        m.initialize(0.0)
+        marks = [STAGE_FT] + [STAGE_FT + d for d in timing_points(track_length)]
+        rec, cross, modes = Recorder(), Crossings(marks, STAGE_FT + track_length), ModeEvents()
+        observers = [rec, cross, modes]
+        for ob in observers:
+            ob.start(m)
+            ob.observe(0.0, m)
+        step_ns = int(round(step * NS))
+        failure, t1 = None, 0.0
+        try:
+            for k in range(int(round(stop_time / step))):
+                if libcosim_time:
+                    t0, t1 = (k * step_ns) / NS, ((k + 1) * step_ns) / NS
+                    h = t1 - t0
+                else:
+                    t0, h = k * step, step
+                    t1 = t0 + h             # as Master.run
+                m.step(t0, h)
+                if any([ob.observe(t1, m) for ob in observers]):
+                    break
+        except SimulationError as exc:
+            failure = exc
+        for ob in observers:
+            ob.finish(t1, m)
+        signals = rec.signals()
+        slip = build_timeslip(cross.times, track_length, signals, [str(failure)] if failure else [])
+        return RunResult(signals, modes.events, slip, _time.perf_counter() - wall0,
+                         {"engine": "topfuel units, libcosim call sequence", "init": init, "refresh": refresh,
+                          "libcosim_time": libcosim_time, "step": step})
+    finally:
+        for u in units.values():
+            u.terminate()
+
+
+# -- CLI: topfuel peer ------------------------------------------------------------------------
+
+def add_arguments(p) -> None:
+    p.add_argument("--ssp", default=None, help=".ssp archive (default: packaged from this source tree, "
+                                                 "as `topfuel build` does)")
+    p.add_argument("--step", type=float, default=0.0005,
+                   help="fixed step [s] (default 0.0005; Jacobi with zero-order hold spins from ~1 ms on)")
+    p.add_argument("--stop-time", type=float, default=8.0)
+    p.add_argument("--track-length", type=float, default=1320.0, choices=[1000.0, 1320.0])
+    p.add_argument("--out", default=None, help="write results.csv, time slip and plots to this folder")
+    p.add_argument("--json", action="store_true", help="print the time slip as one JSON object")
+
+
+def run(args) -> int:
+    import json
+
+    if not (args.stop_time > 0):
+        raise InputError(f"--stop-time {args.stop_time}: must be > 0 s")
+    res = simulate_peer(args.ssp, step=args.step, stop_time=args.stop_time, track_length=args.track_length,
+                        out_dir=args.out)
+    if args.json:
+        print(json.dumps(res.timeslip.to_json()))
+    else:
+        print(f"peer engine libcosim (Open Simulation Platform): Jacobi, zero-order hold, step "
+              f"{args.step * 1e3:g} ms, {res.wall_time:.2f} s wall\n  system: {res.info['ssp']}")
+        print(res.timeslip.format())
+        if args.out:
+            print(f"results in {args.out}")
+    return 0 if not res.timeslip.problems else 1
