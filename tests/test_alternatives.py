@@ -12,7 +12,7 @@ from topfuel.components import REGISTRY, component_class
 from topfuel.components.aerodynamics_lumped import MPH, REFERENCE_MPH, lumped_from_baseline
 from topfuel.components.engine_clutch_timer import STAGE_CAPACITIES, STAGE_TIMES, stages_from_baseline
 from topfuel.components.rear_tire import TRACTION_SPEEDS_MPH
-from topfuel.components.rear_tire_pacejka import FIT_MAX, FIT_RMS, MF_B, MF_C, MF_E, fit_magic_formula
+from topfuel.components.rear_tire_pacejka import FIT_MAX, FIT_RMS, MF_B, MF_C, MF_E, fit_magic_formula, magic_formula
 from topfuel.errors import InputError
 from topfuel.fmus import ssp as fssp
 from topfuel.fmus.build import fmu_name
@@ -162,8 +162,11 @@ def test_pacejka_fit_reproduces_the_shipped_constants_and_its_error_bound():
     p = _params("RearTire")
     B, C, E, rms, mx = fit_magic_formula(p["slip_peak"], p["ratio_at_slip_one"])
     assert (B, C, E) == pytest.approx((MF_B, MF_C, MF_E), abs=2e-6)
-    # the documented fit quality (fractions of the peak): RMS 0.0296, max 0.1219 (at the corner s = 0.10)
+    # the documented fit quality (fractions of the peak): RMS 0.0377, max 0.1137 (at the corner s = 0.10)
     assert rms < FIT_RMS and mx < FIT_MAX
+    # C keeps the baseline's sliding traction: 60 % of the peak at large slip
+    assert magic_formula(1e4, B, C, E) == pytest.approx(p["ratio_at_slip_one"], abs=1e-3)
+    assert magic_formula(np.linspace(0, 1, 100001), B, C, E).max() == pytest.approx(1.0, abs=1e-7)   # the peak is D
     shipped = _params("RearTire_pacejka")
     derived = component_class("RearTire", "pacejka").from_baseline(p)
     assert (shipped["mf_B"], shipped["mf_C"], shipped["mf_E"]) == tuple(derived[k][0] for k in ("mf_B", "mf_C", "mf_E"))
