@@ -125,8 +125,8 @@ def simulate_peer(ssp=None, step: float = 0.001, stop_time: float = 8.0, track_l
     wall0 = _time.perf_counter()
     try:
         execution = CosimExecution.from_ssp_file(str(ssp), step_size=step_ns)
-    except AssertionError as exc:
-        raise InputError(f"{ssp}: libcosim could not load it: {exc}") from None
+    except AssertionError:
+        raise InputError(f"{ssp}: libcosim could not load it: {get_last_error_message()}") from None
     last = CosimObserver.create_last_value()
     execution.add_observer(last)
     view = PeerView(execution, last)
