@@ -5,6 +5,9 @@
   implementation), each with a generated main script of a unique module name
   and a bundled copy of the ``topfuel`` subset it needs, then
   modelDescription.xml post-processed (units, min/max, ModelStructure).
+  ``fmi_version=3``: FMI 3.0 FMUs with pythonfmu3 instead (``slave3``; units,
+  min/max and ModelStructure declared by the slave itself), module and
+  package names ``topfuel_fmu3_*`` so FMI 2.0 and 3.0 FMUs load together.
 * :func:`build_ssp` — ``topfuel.ssp``: SystemStructure.ssd (connectors from
   the declarations, connections from the committed ``ssp/`` SSD),
   ``resources/<FMU>.fmu`` and ``parameters/<FMU>.ssv``.
@@ -22,11 +25,24 @@ from xml.etree import ElementTree as ET
 
 from .. import components as _components
 from ..errors import InputError
-from . import slave as _slave
+from . import slave_core as _slave_core
 from .units import base_unit_attrib, rate_unit
 
 HERE = Path(__file__).resolve().parent
 TEMPLATE = HERE / "templates" / "fmu_main.py.tmpl"
+TEMPLATE3 = HERE / "templates" / "fmu3_main.py.tmpl"
+FMI_VERSIONS = (2, 3)
+
+#: the topfuel/fmus modules bundled into an FMU, by FMI version
+_FMU_MODULES = {2: ("__init__.py", "slave_core.py", "slave.py"),
+                3: ("__init__.py", "slave_core.py", "slave3.py", "units.py")}
+
+
+def check_fmi_version(fmi_version) -> int:
+    """2 or 3 (InputError otherwise)."""
+    if fmi_version not in FMI_VERSIONS and str(fmi_version) not in ("2", "3"):
+        raise InputError(f"FMI version {fmi_version!r}: expected 2 or 3")
+    return int(fmi_version)
 
 
 # -- names ---------------------------------------------------------------------------
@@ -35,10 +51,12 @@ def fmu_name(interface: str, implementation: str = "baseline") -> str:
     return interface if implementation == "baseline" else f"{interface}_{implementation}"
 
 
-def module_name(name: str) -> str:
-    """Unique main-script module of an FMU: RearTire_transient -> topfuel_fmu_rear_tire_transient."""
+def module_name(name: str, fmi_version: int = 2) -> str:
+    """Unique main-script module of an FMU: RearTire_transient -> topfuel_fmu_rear_tire_transient
+    (FMI 3.0: topfuel_fmu3_rear_tire_transient)."""
     snake = re.sub(r"(?<=[a-z0-9])([A-Z])", r"_\1", name).lower()
-    return "topfuel_fmu_" + re.sub(r"_+", "_", snake)
+    prefix = "topfuel_fmu_" if fmi_version == 2 else f"topfuel_fmu{fmi_version}_"
+    return prefix + re.sub(r"_+", "_", snake)
 
 
 def _keys(components) -> list[tuple[str, str]]:
@@ -55,14 +73,15 @@ def _keys(components) -> list[tuple[str, str]]:
 
 
 # -- the bundled package -----------------------------------------------------------------
-def package_name(name: str) -> str:
+def package_name(name: str, fmi_version: int = 2) -> str:
     """Name of the bundled copy of the topfuel subset in an FMU."""
-    return module_name(name) + "_lib"
+    return module_name(name, fmi_version) + "_lib"
 
 
-def _bundle(dest: Path, pkg_name: str) -> Path:
+def _bundle(dest: Path, pkg_name: str, fmi_version: int = 2) -> Path:
     """Copy topfuel/{__init__,errors}.py, topfuel/components/*.py and
-    topfuel/fmus/{__init__,slave}.py into ``dest/<pkg_name>``.
+    topfuel/fmus/{__init__,slave_core,slave}.py (FMI 3.0:
+    {__init__,slave_core,slave3,units}.py) into ``dest/<pkg_name>``.
 
     The copy has a name unique to the FMU (not ``topfuel``): all pythonfmu
     FMUs in a process share one ``sys.modules``, so a bundled ``topfuel``
@@ -79,7 +98,7 @@ def _bundle(dest: Path, pkg_name: str) -> Path:
         shutil.copy2(top / f, pkg / f)
     for f in sorted(Path(_components.__file__).parent.glob("*.py")):
         shutil.copy2(f, pkg / "components" / f.name)
-    for f in ("__init__.py", "slave.py"):
+    for f in _FMU_MODULES[fmi_version]:
         shutil.copy2(HERE / f, pkg / "fmus" / f)
     return pkg
 
@@ -87,7 +106,7 @@ def _bundle(dest: Path, pkg_name: str) -> Path:
 # -- modelDescription post-processing ------------------------------------------------------------
 def _fix_model_description(xml: bytes, cls) -> bytes:
     root = ET.fromstring(xml)
-    rows = _slave.layout(cls)
+    rows = _slave_core.layout(cls)
     by_name = {name: (kind, v) for kind, name, v in rows}
     svs = root.find("ModelVariables").findall("ScalarVariable")
     index = {sv.get("name"): i + 1 for i, sv in enumerate(svs)}
@@ -124,21 +143,15 @@ def _fix_model_description(xml: bytes, cls) -> bytes:
     root.insert(pos, units)
 
     # ModelStructure from FEEDTHROUGH
-    inputs = {v.name for v in cls.INPUTS}
     outputs = [v.name for v in cls.OUTPUTS]
-    for out, deps in cls.FEEDTHROUGH.items():
-        if out not in outputs:
-            raise InputError(f"{cls.__name__}.FEEDTHROUGH names {out!r}, which is not an output")
-        for d in deps:
-            if d not in inputs:
-                raise InputError(f"{cls.__name__}.FEEDTHROUGH[{out!r}] names {d!r}, which is not an input")
+    feed = _slave_core.feedthrough(cls)
     ms = root.find("ModelStructure")
     for child in list(ms):
         ms.remove(child)
     if outputs:
         outs = ET.SubElement(ms, "Outputs")
         for out in outputs:
-            deps = sorted(index[d] for d in set(cls.FEEDTHROUGH.get(out, ())))
+            deps = sorted(index[d] for d in feed[out])
             ET.SubElement(outs, "Unknown", index=str(index[out]), dependencies=" ".join(map(str, deps)))
         init = ET.SubElement(ms, "InitialUnknowns")
         for out in outputs:   # initial="calculated": from parameters and inputs
@@ -164,11 +177,15 @@ def _bundled_module(module: str, pkg: str) -> str:
 
 
 def build_fmu(out_dir, interface: str, implementation: str = "baseline", *,
-              component_class=None, extra_files=()) -> Path:
-    """Build ``out_dir/<fmu_name>.fmu`` for one registry entry.
+              component_class=None, extra_files=(), fmi_version: int = 2) -> Path:
+    """Build ``out_dir/<fmu_name>.fmu`` for one registry entry (FMI 2.0 with
+    pythonfmu, or ``fmi_version=3``: FMI 3.0 with pythonfmu3).
 
     ``component_class`` (with ``extra_files``, modules bundled next to the
     main script) builds an FMU of a class outside the registry (tests)."""
+    fmi_version = check_fmi_version(fmi_version)
+    if fmi_version == 3:
+        return _build_fmu3(out_dir, interface, implementation, component_class, extra_files)
     from pythonfmu.builder import FmuBuilder
 
     cls = component_class or _components.component_class(interface, implementation)
@@ -199,14 +216,45 @@ def build_fmu(out_dir, interface: str, implementation: str = "baseline", *,
     return fmu
 
 
-def build_fmus(out_dir, components=None) -> list[Path]:
+def _build_fmu3(out_dir, interface, implementation, component_class, extra_files) -> Path:
+    """FMI 3.0 twin of :func:`build_fmu` (pythonfmu3; the slave declares units,
+    min/max and ModelStructure itself, so the archive is not rewritten)."""
+    from pythonfmu3.builder import FmuBuilder
+
+    cls = component_class or _components.component_class(interface, implementation)
+    name = fmu_name(interface, implementation)
+    mod, pkg_name = module_name(name, 3), package_name(name, 3)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="topfuel_fmu3_") as tmp:
+        tmp = Path(tmp)
+        script = tmp / f"{mod}.py"
+        script.write_text(Template(TEMPLATE3.read_text()).substitute(
+            fmu_name=name, interface=interface, implementation=implementation,
+            class_path=f"{cls.__module__}:{cls.__name__}", pkg=pkg_name,
+            module=_bundled_module(cls.__module__, pkg_name), class_name=cls.__name__))
+        pkg = _bundle(tmp, pkg_name, 3)
+        saved_path = list(sys.path)
+        try:
+            # pythonfmu3 0.3.4 writes canHandleVariableCommunicationStepSize="false" unless told
+            fmu = FmuBuilder.build_FMU(script, dest=out_dir, project_files=[pkg, *map(Path, extra_files)],
+                                       canHandleVariableCommunicationStepSize=True)
+        finally:
+            sys.path[:] = saved_path
+            for m in [m for m in sys.modules if m == mod or m.split(".")[0] == pkg.name]:
+                del sys.modules[m]
+    return Path(fmu)
+
+
+def build_fmus(out_dir, components=None, fmi_version: int = 2) -> list[Path]:
     """Build one FMU per registry entry (or per ``components``: keys
     ``("RearTire", "transient")`` or names ``"RearTire_transient"``)
-    into ``out_dir``; return their paths."""
-    return [build_fmu(out_dir, *key) for key in _keys(components)]
+    into ``out_dir``; return their paths.  ``fmi_version``: 2 or 3."""
+    return [build_fmu(out_dir, *key, fmi_version=fmi_version) for key in _keys(components)]
 
 
-def build_ssp(out_dir, fmu_paths=None, ssp_dir=None, implementations=None, name="topfuel.ssp") -> Path:
+def build_ssp(out_dir, fmu_paths=None, ssp_dir=None, implementations=None, name="topfuel.ssp",
+              fmi_version: int = 2) -> Path:
     """Package ``out_dir/topfuel.ssp``: SystemStructure.ssd (connectors
     regenerated from the declarations, connections from ``ssp_dir``'s SSD),
     ``resources/<FMU>.fmu`` and ``parameters/<FMU>.ssv`` (from ``ssp_dir``,
@@ -214,7 +262,8 @@ def build_ssp(out_dir, fmu_paths=None, ssp_dir=None, implementations=None, name=
 
     ``implementations`` maps an interface to a non-baseline implementation,
     e.g. ``{"RearTire": "transient"}``.  ``fmu_paths`` (name -> path) are
-    used when given, otherwise the FMUs are built into ``out_dir``."""
+    used when given, otherwise the FMUs are built into ``out_dir`` (FMI
+    ``fmi_version``)."""
     from . import ssp
 
     out_dir = Path(out_dir)
@@ -223,7 +272,8 @@ def build_ssp(out_dir, fmu_paths=None, ssp_dir=None, implementations=None, name=
     system = ssp.system_components(implementations)
     names = {iface: fmu_name(iface, cls.implementation) for iface, cls in system.items()}
     if fmu_paths is None:
-        built = build_fmus(out_dir, [(iface, cls.implementation) for iface, cls in system.items()])
+        built = build_fmus(out_dir, [(iface, cls.implementation) for iface, cls in system.items()],
+                           fmi_version=fmi_version)
         fmu_paths = {p.stem: p for p in built}
     fmu_paths = {k: Path(v) for k, v in fmu_paths.items()}
     missing = [n for n in names.values() if n not in fmu_paths]

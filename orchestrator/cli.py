@@ -39,6 +39,9 @@ def add_arguments(p):
     p.add_argument("--stop-time", type=float, default=d.stop_time)
     p.add_argument("--track-length", type=float, default=1320.0, choices=[1000.0, 1320.0])
     p.add_argument("--in-process", action="store_true", help="step the component objects without FMI (same master)")
+    p.add_argument("--fmi", type=int, choices=(2, 3), default=None, dest="fmi_version",
+                   help="FMI version of the FMUs built from this source tree (default 2; 3: pythonfmu3 FMUs "
+                        "through fmpy's FMI 3.0 API)")
     p.add_argument("--progress", action="store_true", help="print progress to stderr")
     p.add_argument("--json", action="store_true", help="print the time slip as one JSON object")
 
@@ -50,7 +53,7 @@ def run(args) -> int:
                         launch_duration=args.launch_duration, stop_time=args.stop_time)
     res = simulate(args.ssp, opt, params=parse_param_overrides(args.param), fmu_overrides=_pairs(args.fmu, "--fmu"),
                    use=_pairs(args.use, "--use"), track_length=args.track_length, out_dir=args.out,
-                   in_process=args.in_process, progress=args.progress,
+                   in_process=args.in_process, progress=args.progress, fmi_version=args.fmi_version,
                    logger=lambda m: print(m, file=sys.stderr))
     if args.json:
         print(json.dumps(res.timeslip.to_json()))

@@ -30,25 +30,34 @@ def _source_hash() -> str:
     return h.hexdigest()[:12]
 
 
-def fmu_cache(implementations=None) -> Path:
+def fmu_cache(implementations=None, fmi_version: int = 2) -> Path:
     """FMUs built from this source tree, cached by its content hash
-    (``$TOPFUEL_CACHE`` or ~/.cache/topfuel)."""
-    from ..fmus.build import build_fmus
+    (``$TOPFUEL_CACHE`` or ~/.cache/topfuel): ``fmus-<hash>`` for FMI 2.0,
+    ``fmus3-<hash>`` for FMI 3.0 (``fmi_version=3``)."""
+    from ..fmus.build import build_fmus, check_fmi_version
 
+    fmi_version = check_fmi_version(fmi_version)
     base = Path(os.environ.get("TOPFUEL_CACHE", Path.home() / ".cache" / "topfuel"))
-    d = base / f"fmus-{_source_hash()}"
+    d = base / (f"fmus-{_source_hash()}" if fmi_version == 2 else f"fmus{fmi_version}-{_source_hash()}")
     marker = d / ".complete"
     if not marker.exists():
         d.mkdir(parents=True, exist_ok=True)
-        build_fmus(d)
+        build_fmus(d, fmi_version=fmi_version)
         marker.write_text("ok\n")
     return d
 
 
-def check_interfaces(spec: SystemSpec, fmus: dict[str, Path]) -> None:
-    """Compare every FMU's modelDescription with the system's connectors and
-    connections (name, causality, variability, type, unit); raise one
-    InputError listing every mismatch."""
+#: FMI 3.0 variable types as the SSD's (FMI 2.0 / SSP 1.0) connector types
+_FMI3_TYPES = {"Float64": "Real", "Float32": "Real", "Int8": "Integer", "UInt8": "Integer", "Int16": "Integer",
+               "UInt16": "Integer", "Int32": "Integer", "UInt32": "Integer", "Int64": "Integer",
+               "UInt64": "Integer"}
+
+
+def check_interfaces(spec: SystemSpec, fmus: dict[str, Path], fmi_versions: dict[str, int] | None = None) -> None:
+    """Compare every FMU's modelDescription (FMI 2.0 or 3.0) with the
+    system's connectors and connections (name, causality, variability, type,
+    unit) and, for the components in ``fmi_versions``, the FMI version;
+    raise one InputError listing every mismatch."""
     from fmpy import read_model_description
 
     problems = []
@@ -64,6 +73,9 @@ def check_interfaces(spec: SystemSpec, fmus: dict[str, Path]) -> None:
             continue
         if md.coSimulation is None:
             problems.append(f"component {name}: {path.name} is not a co-simulation FMU")
+        want = (fmi_versions or {}).get(name)
+        if want is not None and not md.fmiVersion.startswith(f"{want}."):
+            problems.append(f"component {name}: {path.name} is an FMI {md.fmiVersion} FMU, FMI {want} was asked for")
         vars_ = {v.name: v for v in md.modelVariables}
         for con in cs.connectors.values():
             v = vars_.get(con.name)
@@ -74,7 +86,8 @@ def check_interfaces(spec: SystemSpec, fmus: dict[str, Path]) -> None:
                 problems.append(f"component {name}.{con.name}: causality {v.causality} in the FMU, {con.kind} in the SSD")
             if con.kind in ("input", "output") and v.variability not in ("continuous", "discrete"):
                 problems.append(f"component {name}.{con.name}: variability {v.variability} cannot be connected")
-            if v.type != con.type:
+            vtype = _FMI3_TYPES.get(v.type, v.type)
+            if vtype != con.type:
                 problems.append(f"component {name}.{con.name}: type {v.type} in the FMU, {con.type} in the SSD")
             fu = getattr(v, "unit", None) or (v.declaredType.unit if getattr(v, "declaredType", None) is not None else None)
             if con.unit and fu != con.unit:
@@ -124,12 +137,20 @@ def _fmu_replacements(spec: SystemSpec, fmu_overrides: dict | None, logger=None)
 
 def simulate(ssp=None, options: MasterOptions | None = None, params: dict | None = None,
              fmu_overrides: dict | None = None, use: dict | None = None, track_length: float = 1320.0,
-             out_dir=None, in_process: bool = False, progress: bool = False, logger=None) -> RunResult:
+             out_dir=None, in_process: bool = False, progress: bool = False, logger=None,
+             fmi_version: int | None = None) -> RunResult:
     """Co-simulate the race.  ``params``: {"Component": {"name": value}} over the .ssv values;
     ``fmu_overrides``: {"Component": path to another FMU}; ``use``: {"Component": implementation};
-    ``in_process``: step the component objects directly (no FMI) with the same master."""
+    ``in_process``: step the component objects directly (no FMI) with the same master.
+    ``fmi_version``: 2 (default) or 3: the FMI version of the FMUs built from this source
+    tree (``fmu_cache``); FMUs of an .ssp archive must then be of that version.  Each FMU
+    runs through fmpy's FMI 2.0 or 3.0 API by its own modelDescription (so ``fmu_overrides``
+    may be of either version)."""
+    from ..fmus.build import check_fmi_version
+
     options = options or MasterOptions()
     options.check()
+    version = check_fmi_version(fmi_version) if fmi_version is not None else 2
     wall0 = _time.perf_counter()
     spec = load_system(ssp)
     params = params or {}
@@ -156,25 +177,28 @@ def simulate(ssp=None, options: MasterOptions | None = None, params: dict | None
             units = {n: ComponentUnit(n, c) for n, c in zip(cs.names, cs.comps)}
         else:
             from ..fmus.build import fmu_name
-            from .units import FMUUnit
+            from .units import fmu_unit
             fmus = {}
+            versions = {}                    # components whose FMU must be of `version`
             cache = None
             for n, cs in spec.components.items():
                 if fmu_overrides and n in fmu_overrides:
                     fmus[n] = Path(fmu_overrides[n])
                 elif use and n in use:
-                    cache = cache or fmu_cache()
+                    cache = cache or fmu_cache(fmi_version=version)
                     fmus[n] = cache / f"{fmu_name(cs.interface[0], use[n])}.fmu"
                 elif cs.source is not None and cs.source.exists():
                     fmus[n] = cs.source
+                    if fmi_version is not None:
+                        versions[n] = version
                 else:
-                    cache = cache or fmu_cache()
+                    cache = cache or fmu_cache(fmi_version=version)
                     fmus[n] = cache / Path(cs.source_text).name
-            check_interfaces(spec, fmus)
+            check_interfaces(spec, fmus, versions)
             for n, cs in spec.components.items():
                 p = dict(cs.parameters)
                 p.update(params.get(n, {}))
-                units[n] = FMUUnit(n, fmus[n], p, logger=logger)
+                units[n] = fmu_unit(n, fmus[n], p, logger=logger)
         master = Master(units, spec.connections, options)
         master.initialize(0.0)
         marks = [STAGE_FT] + [STAGE_FT + d for d in timing_points(track_length)]
@@ -197,7 +221,7 @@ def simulate(ssp=None, options: MasterOptions | None = None, params: dict | None
         res = RunResult(signals, modes.events, slip, _time.perf_counter() - wall0,
                         {"algorithm": options.algorithm, "hold": options.hold, "step": options.step,
                          "launch_step": options.launch_step, "launch_duration": options.launch_duration,
-                         "in_process": in_process})
+                         "in_process": in_process, "fmi_version": None if in_process else version})
         if out:
             from ..results import write_results
             write_results(res, out, title=f"co-simulation ({options.algorithm}, hold {options.hold})", csv_name=None)

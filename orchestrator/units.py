@@ -195,3 +195,135 @@ class FMUUnit:
         except Exception:
             pass
         shutil.rmtree(self._dir, ignore_errors=True)
+
+
+class FMU3Unit:
+    """An FMI 3.0 co-simulation FMU through fmpy's FMU3Slave: the interface
+    of :class:`FMUUnit` (Float64 variables instead of Real; the per-step
+    calls likewise straight through ctypes)."""
+
+    def __init__(self, name, fmu_path: Path, parameters: dict, logger=None, workdir=None):
+        from fmpy import read_model_description
+        from fmpy.fmi3 import FMU3Slave
+
+        self.name = name
+        self.path = Path(fmu_path)
+        self.md = read_model_description(str(self.path))
+        if not self.md.fmiVersion.startswith("3."):
+            raise InputError(f"component {name}: {self.path.name} is an FMI {self.md.fmiVersion} FMU, not FMI 3.0")
+        self._dir = Path(workdir or tempfile.mkdtemp(prefix=f"topfuel_{name}_"))
+        safe_extract(self.path, self._dir)
+        vars_ = {v.name: v for v in self.md.modelVariables}
+        self.vars = vars_
+        self.inputs = [v.name for v in self.md.modelVariables if v.causality == "input" and not v.name.endswith(RATE_SUFFIX)]
+        self.outputs = [v.name for v in self.md.modelVariables if v.causality == "output"]
+        self._vr_in = [vars_[n].valueReference for n in self.inputs]
+        self._vr_rate = [vars_[n + RATE_SUFFIX].valueReference if n + RATE_SUFFIX in vars_ else None for n in self.inputs]
+        self._has_rates = all(v is not None for v in self._vr_rate)
+        self._vr_out = [vars_[n].valueReference for n in self.outputs]
+        for pname in parameters:
+            v = vars_.get(pname)
+            if v is None or v.causality != "parameter":
+                raise InputError(f"component {name} ({self.path.name}): the FMU has no parameter {pname!r}")
+        self._params = parameters
+        self._messages, self._errors = [], []
+        self._logger = logger
+        self.fmu = FMU3Slave(guid=self.md.guid, unzipDirectory=str(self._dir),
+                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
+        try:
+            self.fmu.instantiate(loggingOn=True, logMessage=self._log)
+        except Exception:
+            raise SimulationError(f"component {name}: {self.path}: instantiation failed: {self.last_message()}") from None
+        self._rates_zero = [0.0] * len(self.inputs)
+        self._bind_step_calls()
+
+    def _log(self, instance_environment, status, category, message):
+        msg = message.decode(errors="replace") if isinstance(message, bytes) else str(message)
+        self._messages.append(msg)
+        if status >= 3:                         # fmi3Error / fmi3Fatal
+            self._errors.append(msg)
+        if self._logger is not None and status > 0:
+            self._logger(f"{self.name}: {msg}")
+
+    def last_message(self):
+        return self._messages[-1] if self._messages else "no message logged"
+
+    def initialize(self, t0, stop_time=None):
+        from fmpy.fmi1 import FMICallException
+
+        f = self.fmu
+        try:
+            if self._params:                    # initial="exact" parameters: set in Instantiated
+                vrs = [self.vars[n].valueReference for n in self._params]
+                f.setFloat64(vrs, [float(v) for v in self._params.values()])
+            f.enterInitializationMode(startTime=t0, stopTime=stop_time)
+        except FMICallException:
+            raise SimulationError(f"component {self.name}: initialization failed: {self.last_message()}") from None
+
+    def exit_initialization(self):
+        from fmpy.fmi1 import FMICallException
+
+        try:
+            self.fmu.exitInitializationMode()
+        except FMICallException:
+            raise SimulationError(f"component {self.name}: initialization failed: {self.last_message()}") from None
+        if self._errors:
+            # pythonfmu3 cannot return fmi3Error here either: the FMU logs the error instead
+            raise InputError(f"component {self.name} ({self.path.name}): {self._errors[0].strip().splitlines()[0]}")
+
+    def _bind_step_calls(self):
+        """fmi3SetFloat64 (inputs and rates), fmi3DoStep and fmi3GetFloat64
+        through ctypes with prebuilt arrays (fmpy's wrappers cost more than
+        the FMU's own work per call), as in :class:`FMUUnit`."""
+        from ctypes import byref, c_bool, c_double, c_uint32
+
+        dll = self.fmu.dll
+        self._c_set, self._c_get, self._c_step = dll.fmi3SetFloat64, dll.fmi3GetFloat64, dll.fmi3DoStep
+        vr_set = self._vr_in + (self._vr_rate if self._has_rates else [])
+        self._n_in, self._n_set = len(self._vr_in), len(vr_set)
+        self._vr_set_c = (c_uint32 * len(vr_set))(*vr_set)
+        self._val_set_c = (c_double * len(vr_set))()
+        self._vr_get_c = (c_uint32 * len(self._vr_out))(*self._vr_out)
+        self._val_get_c = (c_double * len(self._vr_out))()
+        self._n_out = len(self._vr_out)
+        self._flags = [c_bool(), c_bool(), c_bool()]   # eventHandlingNeeded, terminateSimulation, earlyReturn
+        self._last_t = c_double()
+        self._step_out = tuple(byref(x) for x in self._flags) + (byref(self._last_t),)
+
+    def set_inputs(self, values, rates=None):
+        n = self._n_in
+        buf = self._val_set_c
+        buf[0:n] = values
+        if self._has_rates:
+            buf[n:self._n_set] = self._rates_zero if rates is None else rates
+        status = self._c_set(self.fmu.component, self._vr_set_c, self._n_set, buf, self._n_set)
+        if status > 1:
+            raise SimulationError(f"component {self.name}: fmi3SetFloat64 failed (status {status}): {self.last_message()}")
+
+    def do_step(self, t, h):
+        status = self._c_step(self.fmu.component, t, h, True, *self._step_out)
+        if status > 1:
+            raise SimulationError(f"component {self.name}: step at t = {t:.6f} s failed: {self.last_message()}")
+
+    def get_outputs(self):
+        status = self._c_get(self.fmu.component, self._vr_get_c, self._n_out, self._val_get_c, self._n_out)
+        if status > 1:
+            raise SimulationError(f"component {self.name}: fmi3GetFloat64 failed (status {status}): {self.last_message()}")
+        return self._val_get_c[:]
+
+    def terminate(self):
+        try:
+            self.fmu.terminate()
+            self.fmu.freeInstance()
+        except Exception:
+            pass
+        shutil.rmtree(self._dir, ignore_errors=True)
+
+
+def fmu_unit(name, fmu_path: Path, parameters: dict, logger=None, workdir=None):
+    """An :class:`FMUUnit` or :class:`FMU3Unit`, by the FMU's fmiVersion."""
+    from fmpy import read_model_description
+
+    version = read_model_description(str(fmu_path)).fmiVersion
+    cls = FMU3Unit if version.startswith("3.") else FMUUnit
+    return cls(name, fmu_path, parameters, logger=logger, workdir=workdir)

@@ -4,6 +4,8 @@ One FMU per component implementation into DIR (default ``build/``), then
 DIR/topfuel.ssp with SystemStructure.ssd, resources/<FMU>.fmu and
 parameters/<FMU>.ssv.  ``--update-ssp`` regenerates the committed ``ssp/``
 files first (connectors from the declarations, connections kept).
+``--fmi 3`` builds FMI 3.0 FMUs (pythonfmu3) instead, by default into
+``build/fmi3/``.
 """
 from __future__ import annotations
 
@@ -13,7 +15,10 @@ from .errors import InputError
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("--out", default="build", metavar="DIR", help="output folder (default: build/)")
+    parser.add_argument("--out", default=None, metavar="DIR",
+                        help="output folder (default: build/, with --fmi 3: build/fmi3/)")
+    parser.add_argument("--fmi", type=int, choices=(2, 3), default=2, dest="fmi_version",
+                        help="FMI version of the FMUs: 2 (pythonfmu, default) or 3 (pythonfmu3)")
     parser.add_argument("--ssp-dir", default=None, metavar="DIR",
                         help="folder with SystemStructure.ssd and parameters/*.ssv (default: the repository's ssp/)")
     parser.add_argument("--impl", action="append", default=[], metavar="NAME=IMPL",
@@ -36,7 +41,7 @@ def _implementations(items) -> dict[str, str]:
 def run(args) -> int:
     from .fmus import build, ssp
 
-    out = Path(args.out)
+    out = Path(args.out) if args.out else Path("build") / ("fmi3" if args.fmi_version == 3 else "")
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out}: exists and is not a folder")
     ssp_dir = Path(args.ssp_dir) if args.ssp_dir else ssp.SSP_DIR
@@ -45,12 +50,12 @@ def run(args) -> int:
         for p in ssp.update_ssp(ssp_dir, implementations=impls or None):
             print(f"wrote {p}")
     if args.fmus_only:
-        for p in build.build_fmus(out):
+        for p in build.build_fmus(out, fmi_version=args.fmi_version):
             print(f"built {p}")
         return 0
     if not (ssp_dir / ssp.SSD_NAME).exists():
         raise InputError(f"{ssp_dir / ssp.SSD_NAME}: no such file (use --ssp-dir)")
-    target = build.build_ssp(out, ssp_dir=ssp_dir, implementations=impls or None)
+    target = build.build_ssp(out, ssp_dir=ssp_dir, implementations=impls or None, fmi_version=args.fmi_version)
     for p in sorted(out.glob("*.fmu")):
         print(f"built {p}")
     print(f"built {target}")
