@@ -186,7 +186,7 @@ def build_fmu(out_dir, interface: str, implementation: str = "baseline", *,
     fmi_version = check_fmi_version(fmi_version)
     if fmi_version == 3:
         return _build_fmu3(out_dir, interface, implementation, component_class, extra_files)
-    from pythonfmu.builder import FmuBuilder
+    FmuBuilder = installed_builder("pythonfmu")
 
     cls = component_class or _components.component_class(interface, implementation)
     name = fmu_name(interface, implementation)
@@ -216,10 +216,28 @@ def build_fmu(out_dir, interface: str, implementation: str = "baseline", *,
     return fmu
 
 
+def installed_builder(dist: str = "pythonfmu"):
+    """``FmuBuilder`` of the installed ``pythonfmu`` (or ``pythonfmu3``).
+
+    Once a pythonfmu FMU has run in this process, ``sys.modules`` holds the
+    FMU's own copy of the package (from its resources/, without the
+    binaries): its builder would write FMUs with no shared library
+    (measured: a build after a run had no binaries/).  The builder finds the
+    binaries relative to its module folder, so point it at the installed one."""
+    import importlib
+    import importlib.metadata
+
+    builder = importlib.import_module(f"{dist}.builder")
+    installed = Path(importlib.metadata.distribution(dist).locate_file(dist)).resolve()
+    if Path(builder.__file__).resolve().parent != installed:
+        builder.HERE = installed
+    return builder.FmuBuilder
+
+
 def _build_fmu3(out_dir, interface, implementation, component_class, extra_files) -> Path:
     """FMI 3.0 twin of :func:`build_fmu` (pythonfmu3; the slave declares units,
     min/max and ModelStructure itself, so the archive is not rewritten)."""
-    from pythonfmu3.builder import FmuBuilder
+    FmuBuilder = installed_builder("pythonfmu3")
 
     cls = component_class or _components.component_class(interface, implementation)
     name = fmu_name(interface, implementation)

@@ -5,8 +5,13 @@ Python API: ``simulate(ssp=None, options=MasterOptions(), ...) -> RunResult``.
 """
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
+import shutil
+import signal
+import tempfile
+import threading
 import time as _time
 from pathlib import Path
 
@@ -14,7 +19,7 @@ from ..errors import InputError, SimulationError
 from ..race import STAGE_FT, build_timeslip, timing_points
 from ..reference import RunResult
 from .master import Master, MasterOptions
-from .observers import Crossings, ModeEvents, Progress, Recorder
+from .observers import Crossings, ModeEvents, Progress, Recorder, StopRequest
 from .ssp import SystemSpec, load_system, use_implementations
 
 
@@ -39,12 +44,44 @@ def fmu_cache(implementations=None, fmi_version: int = 2) -> Path:
     fmi_version = check_fmi_version(fmi_version)
     base = Path(os.environ.get("TOPFUEL_CACHE", Path.home() / ".cache" / "topfuel"))
     d = base / (f"fmus-{_source_hash()}" if fmi_version == 2 else f"fmus{fmi_version}-{_source_hash()}")
-    marker = d / ".complete"
-    if not marker.exists():
-        d.mkdir(parents=True, exist_ok=True)
-        build_fmus(d, fmi_version=fmi_version)
-        marker.write_text("ok\n")
+    if not (d / ".complete").exists():
+        # build beside it and rename into place: concurrent runs never see a half-built cache
+        base.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{d.name}-", dir=base))
+        try:
+            build_fmus(tmp, fmi_version=fmi_version)
+            (tmp / ".complete").write_text("ok\n")
+            try:
+                os.rename(tmp, d)
+            except OSError:
+                if not (d / ".complete").exists():       # a stale, incomplete folder from an old run
+                    shutil.rmtree(d, ignore_errors=True)
+                    os.rename(tmp, d)
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+        prune_cache(base)
     return d
+
+
+def prune_cache(base: Path, keep: int = 4, min_age_s: float = 3600.0) -> None:
+    """Delete cached FMU builds (``fmus*-<hash>``) and unpacked FMUs of older
+    source trees: per kind, all but the ``keep`` newest, and only those not
+    touched for ``min_age_s`` (a concurrent run may still be loading one)."""
+    now = _time.time()
+    groups: dict[str, list[Path]] = {}
+    for d in base.glob("fmus*-*"):
+        if d.is_dir() and not d.name.startswith("."):
+            groups.setdefault(d.name.split("-")[0], []).append(d)
+    unpacked = base / "unpacked"
+    if unpacked.is_dir():
+        for d in unpacked.iterdir():
+            if d.is_dir() and not d.name.startswith("."):
+                groups.setdefault("unpacked/" + d.name.rsplit("-", 1)[0], []).append(d)
+    for dirs in groups.values():
+        dirs.sort(key=lambda d: d.stat().st_mtime, reverse=True)
+        for d in dirs[keep:]:
+            if now - d.stat().st_mtime > min_age_s:
+                shutil.rmtree(d, ignore_errors=True)
 
 
 #: FMI 3.0 variable types as the SSD's (FMI 2.0 / SSP 1.0) connector types
@@ -109,6 +146,27 @@ def check_interfaces(spec: SystemSpec, fmus: dict[str, Path], fmi_versions: dict
     if problems:
         head = f"{spec.path}: {len(problems)} interface mismatch{'es' if len(problems) > 1 else ''}"
         raise InputError(head + ":\n  " + "\n  ".join(problems))
+
+
+@contextlib.contextmanager
+def _interrupt_requests(stop: StopRequest):
+    """While running, the first Ctrl-C (SIGINT) asks the loop to stop at the
+    next communication point instead of raising inside an FMU (pythonfmu would
+    turn it into a failed step); a second one interrupts at once."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        if stop.requested:
+            raise KeyboardInterrupt
+        stop.request()
+
+    previous = signal.signal(signal.SIGINT, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def _fmu_replacements(spec: SystemSpec, fmu_overrides: dict | None, logger=None) -> SystemSpec:
@@ -205,15 +263,19 @@ def simulate(ssp=None, options: MasterOptions | None = None, params: dict | None
         rec = Recorder(out / "results.csv" if out else None)
         cross = Crossings(marks, STAGE_FT + track_length)
         modes = ModeEvents()
-        observers = [rec, cross, modes] + ([Progress()] if progress else [])
+        stop = StopRequest()
+        observers = [rec, cross, modes, stop] + ([Progress()] if progress else [])
         failure = None
-        try:
-            master.run(observers)
-        except SimulationError as exc:
-            failure = exc
-        except KeyboardInterrupt:
+        with _interrupt_requests(stop):
+            try:
+                master.run(observers)
+            except SimulationError as exc:
+                failure = exc
+            except KeyboardInterrupt:
+                stop.requested = True
+        if stop.requested:
             t_last = rec.rows[-1][0] if rec.rows else 0.0
-            failure = SimulationError(f"interrupted at t = {t_last:.4f} s")
+            failure = SimulationError(f"interrupted (Ctrl-C) at t = {t_last:.4f} s; results up to then are kept")
             failure.exit_code = 130
         signals = rec.signals()
         problems = [str(failure)] if failure else []

@@ -19,6 +19,51 @@ from ..fmus.archive import safe_extract
 RATE_SUFFIX = "_rate"
 
 
+def unpack(fmu_path: Path, name: str, workdir=None) -> tuple[Path, bool]:
+    """The folder an FMU runs from, and whether the unit owns (deletes) it.
+
+    With ``workdir`` the FMU is extracted there.  Otherwise it is extracted
+    once into ``$TOPFUEL_CACHE/unpacked/<content hash>`` and reused by later
+    runs (unzipping and deleting four FMUs cost ~20% of a race's wall time);
+    the folder is filled beside its final name and renamed into place, so
+    concurrent runs never load a half-extracted FMU.  If the cache is not
+    writable, a temporary folder is used and deleted at terminate."""
+    import hashlib
+    import os
+
+    if workdir is not None:
+        d = Path(workdir)
+        safe_extract(fmu_path, d)
+        return d, False
+    h = hashlib.sha1()
+    with open(fmu_path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    base = Path(os.environ.get("TOPFUEL_CACHE", Path.home() / ".cache" / "topfuel")) / "unpacked"
+    d = base / f"{Path(fmu_path).stem}-{h.hexdigest()[:16]}"
+    if (d / ".complete").exists():
+        return d, False
+    try:
+        base.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{d.name}-", dir=base))
+    except OSError:
+        tmp = Path(tempfile.mkdtemp(prefix=f"topfuel_{name}_"))
+        safe_extract(fmu_path, tmp)
+        return tmp, True
+    try:
+        safe_extract(fmu_path, tmp)
+        (tmp / ".complete").write_text("ok\n")
+        try:
+            os.rename(tmp, d)
+        except OSError:                        # another run got there first, or a stale folder
+            if not (d / ".complete").exists():
+                shutil.rmtree(d, ignore_errors=True)
+                os.rename(tmp, d)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return d, False
+
+
 class ComponentUnit:
     """A component object stepped directly with the same integrators the FMU uses."""
 
@@ -75,8 +120,7 @@ class FMUUnit:
         self.name = name
         self.path = Path(fmu_path)
         self.md = read_model_description(str(self.path))
-        self._dir = Path(workdir or tempfile.mkdtemp(prefix=f"topfuel_{name}_"))
-        safe_extract(self.path, self._dir)
+        self._dir, self._owned = unpack(self.path, name, workdir)
         vars_ = {v.name: v for v in self.md.modelVariables}
         self.vars = vars_
         self.inputs = [v.name for v in self.md.modelVariables if v.causality == "input" and not v.name.endswith(RATE_SUFFIX)]
@@ -194,7 +238,8 @@ class FMUUnit:
             self.fmu.freeInstance()
         except Exception:
             pass
-        shutil.rmtree(self._dir, ignore_errors=True)
+        if self._owned:
+            shutil.rmtree(self._dir, ignore_errors=True)
 
 
 class FMU3Unit:
@@ -211,8 +256,7 @@ class FMU3Unit:
         self.md = read_model_description(str(self.path))
         if not self.md.fmiVersion.startswith("3."):
             raise InputError(f"component {name}: {self.path.name} is an FMI {self.md.fmiVersion} FMU, not FMI 3.0")
-        self._dir = Path(workdir or tempfile.mkdtemp(prefix=f"topfuel_{name}_"))
-        safe_extract(self.path, self._dir)
+        self._dir, self._owned = unpack(self.path, name, workdir)
         vars_ = {v.name: v for v in self.md.modelVariables}
         self.vars = vars_
         self.inputs = [v.name for v in self.md.modelVariables if v.causality == "input" and not v.name.endswith(RATE_SUFFIX)]
@@ -317,7 +361,8 @@ class FMU3Unit:
             self.fmu.freeInstance()
         except Exception:
             pass
-        shutil.rmtree(self._dir, ignore_errors=True)
+        if self._owned:
+            shutil.rmtree(self._dir, ignore_errors=True)
 
 
 def fmu_unit(name, fmu_path: Path, parameters: dict, logger=None, workdir=None):

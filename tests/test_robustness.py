@@ -99,3 +99,36 @@ def test_fifty_cli_runs_exit_cleanly():
     assert codes == [1] * 50, codes
     bad = [o for o in outputs if not (o.count("\n") == 1 and '"problems": ["the car never left the stage beam"]' in o)]
     assert not bad, bad[:2]
+
+
+def test_build_after_a_run_in_the_same_process_has_binaries(tmp_path):
+    """A run loads the FMUs' own copies of pythonfmu (no binaries) into
+    sys.modules; a later build must still use the installed builder."""
+    import zipfile
+
+    from fmu_toy import Toy
+    from topfuel.fmus.build import build_fmu
+    from topfuel.orchestrator.master import MasterOptions
+    from topfuel.orchestrator.run import simulate
+
+    simulate(options=MasterOptions(stop_time=0.02))
+    fmu = build_fmu(tmp_path, "Toy", component_class=Toy, extra_files=[HERE / "fmu_toy.py"])
+    names = zipfile.ZipFile(fmu).namelist()
+    assert "binaries/linux64/Toy.so" in names, names
+
+
+def test_prune_cache_keeps_the_newest_and_recent_builds(tmp_path):
+    from topfuel.orchestrator.run import prune_cache
+
+    now = time.time()
+    for i in range(7):                                      # fmus-0 newest ... fmus-6 oldest
+        d = tmp_path / f"fmus-{i:012d}"
+        d.mkdir()
+        age = 2 * 3600 * i if i != 6 else 60                # fmus-6: recent, kept whatever its rank
+        os.utime(d, (now - age, now - age))
+    (tmp_path / "unpacked" / "Chassis-aaaa").mkdir(parents=True)
+    prune_cache(tmp_path, keep=4)
+    left = sorted(d.name for d in tmp_path.glob("fmus-*"))
+    # newest first: 0, 6 (60 s), 1, 2 kept; 3, 4, 5 are beyond the four and older than an hour
+    assert left == [f"fmus-{i:012d}" for i in (0, 1, 2, 6)]
+    assert (tmp_path / "unpacked" / "Chassis-aaaa").exists()
