@@ -36,8 +36,8 @@ def _io(cls):
 
 @pytest.fixture(scope="module")
 def races():
-    """The 2004 race in-process: baseline and each alternative (``--use``)."""
-    out = {("baseline", "baseline"): simulate(in_process=True)}
+    """The 2004 race in-process with each alternative (``--use``)."""
+    out = {}
     for iface, impl in ALTERNATIVES:
         out[(iface, impl)] = simulate(in_process=True, use={iface: impl})
     return out
@@ -252,7 +252,8 @@ def test_alternative_runs_the_2004_race_in_process(races, key):
     ts = races[key].timeslip
     assert all(ts.times_s[k] is not None for k in MARKS), ts.format()
     assert not ts.tire_spin and not ts.problems, ts.format()
-    assert type(races[key].signals) is type(races[("baseline", "baseline")].signals)
+    iface = key[0]
+    assert races[key].signals[f"{iface}.{component_class(*key).OUTPUTS[0].name}"].size > 100
 
 
 # -- selection ----------------------------------------------------------------------------
