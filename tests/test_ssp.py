@@ -184,3 +184,15 @@ def test_build_command(tmp_path):
         build.run(parser.parse_args(["--out", str(out), "--impl", "RearTire"]))
     with pytest.raises(InputError, match="no implementation 'nope'"):
         build.run(parser.parse_args(["--out", str(out), "--impl", "RearTire=nope"]))
+
+
+def test_orchestrator_runs_the_ssp_archive_like_the_ssd(fmu_dir, tmp_path):
+    """`topfuel run --ssp topfuel.ssp`: the archive's FMUs and component-level
+    parameter sets give the time slip of the shipped SSD."""
+    from topfuel.orchestrator.run import simulate
+
+    fmus = {p.stem: p for p in fmu_dir.glob("*.fmu")}
+    target = build_ssp(tmp_path, fmu_paths={k: v for k, v in fmus.items() if "_" not in k})
+    a = simulate(ssp=target).timeslip.to_json()
+    b = simulate().timeslip.to_json()
+    assert a == b and a["times_s"]["1320"] is not None
