@@ -2,7 +2,8 @@
 `topfuel run`'s defaults, on the same FMUs (one .ssp for both).
 
 Prints one table:
-- the reference (monolithic LSODA, rtol 1e-8): elapsed time and wall time;
+- the reference (monolithic LSODA, rtol 1e-8, with the .ssp's parameter sets):
+  elapsed time and wall time;
 - `topfuel run` with its defaults (Gauss-Seidel chassis first, first-order
   hold, 10 ms with a 1 ms launch step for 0.3 s);
 - the peer (libcosim: Jacobi, zero-order hold, fixed step) over a scan of
@@ -14,21 +15,26 @@ Prints one table:
   difference peer -> topfuel taken apart, one call-sequence difference at a
   time (topfuel.peer.simulate_sequence over topfuel's own FMU units).
 Columns: elapsed-time error and 1320-ft trap-speed error against the
-reference, tire spin, wall time (load + run + time slip, best of --repeat).
+reference, tire spin (sustained, as the time slip reports it), the largest
+rear-tire slip ratio after 60 ft (slip60: shows short episodes too), wall
+time (load + run + time slip, best of --repeat).
 
 Usage: python benchmarks/peer_engine.py [--steps 0.25,0.5,...] [--repeat 1] [--ssp PATH]
 Runs are sequential in one process (the FMUs are Python: one core each).
 """
 import argparse
 import os
+import shutil
 import sys
+import tempfile
+from pathlib import Path
 
 from topfuel.orchestrator.master import MasterOptions
 from topfuel.orchestrator.run import simulate
 from topfuel.peer import default_ssp, simulate_peer, simulate_sequence
 from topfuel.reference import simulate_reference
 
-DEFAULT_STEPS = "0.25,0.5,0.6,0.7,0.8,0.9,1,2,5,10"
+DEFAULT_STEPS = "0.25,0.5,0.75,1,1.25,1.5,1.75,2,5,10"
 
 
 def best(fn, repeat):
@@ -43,7 +49,19 @@ def row(label, step_ms, res, ref, note=""):
     dmph = f"{mph - r.finish_mph:+8.3f}" if mph is not None else "     n/a"
     ets = f"{et:8.4f}" if et is not None else "     n/a"
     spin = "SPIN" if s.tire_spin else "no"
-    print(f"{label:<34} {step_ms:>8} {ets} {det} {dmph} {spin:>5} {res.wall_time:8.2f}  {note}", flush=True)
+    print(f"{label:<34} {step_ms:>8} {ets} {det} {dmph} {spin:>5} {peak_slip(res):7.3f} {res.wall_time:8.2f}  {note}",
+          flush=True)
+
+
+def peak_slip(res):
+    """Largest rear-tire slip ratio after the front tires pass 60 ft (a short
+    spin episode that recovers within SPIN_TIME is not flagged as spin)."""
+    import numpy as np
+    from topfuel.race import STAGE_FT
+
+    s = res.signals
+    after = s["Chassis.distance"] >= STAGE_FT + 60.0
+    return float(np.max(s["RearTire.slip"][after])) if after.any() else float("nan")
 
 
 def main():
@@ -55,12 +73,15 @@ def main():
     ap.add_argument("--explain-step", type=float, default=0.5, help="step [ms] of the decomposition (0: skip it)")
     a = ap.parse_args()
     steps = [float(x) for x in a.steps.split(",")]
-    ssp = a.ssp or default_ssp()
-    print(f"system: {ssp}")
-    ref = simulate_reference(rtol=1e-8, atol=1e-9)
-    print(f"{'run':<34} {'step ms':>8} {'ET s':>8} {'dET ms':>9} {'dmph':>8} {'spin':>5} {'wall s':>8}")
+    # one private snapshot of the system for every run below (the source tree may change meanwhile)
+    snap = Path(tempfile.mkdtemp(prefix="topfuel_peer_bench_")) / "topfuel.ssp"
+    shutil.copyfile(a.ssp or default_ssp(), snap)
+    ssp = snap
+    print(f"system: {a.ssp or default_ssp()} (snapshot {snap})")
+    ref = simulate_reference(ssd=ssp, rtol=1e-8, atol=1e-9)
+    print(f"{'run':<34} {'step ms':>8} {'ET s':>8} {'dET ms':>9} {'dmph':>8} {'spin':>5} {'slip60':>7} {'wall s':>8}")
     print(f"{'reference (LSODA, rtol 1e-8)':<34} {'-':>8} {ref.timeslip.elapsed_time:8.4f} {'':>9} {'':>8} "
-          f"{'no' if not ref.timeslip.tire_spin else 'SPIN':>5} {ref.wall_time:8.2f}")
+          f"{'no' if not ref.timeslip.tire_spin else 'SPIN':>5} {peak_slip(ref):7.3f} {ref.wall_time:8.2f}")
     d = MasterOptions()
     ours = best(lambda: simulate(ssp, MasterOptions()), a.repeat)
     row("topfuel run (defaults)", f"{d.step * 1e3:g}", ours, ref,
@@ -68,8 +89,13 @@ def main():
     peer = {}
     for h in steps:
         peer[h] = best(lambda: simulate_peer(ssp, step=h * 1e-3), a.repeat)
-    stable = [h for h in steps if not peer[h].timeslip.tire_spin and peer[h].timeslip.elapsed_time is not None]
-    best_h = max(stable) if stable else None
+    # best stable step: the largest scanned step such that it and every smaller one do not spin
+    # (stability is not monotonic in the step: an isolated larger step may pass)
+    best_h = None
+    for h in sorted(steps):
+        if peer[h].timeslip.tire_spin or peer[h].timeslip.elapsed_time is None:
+            break
+        best_h = h
     for h in steps:
         notes = []
         if h == best_h:
@@ -96,6 +122,7 @@ def main():
         print("the peer spins at every scanned step")
     if a.explain_step > 0:
         explain(ssp, a.explain_step * 1e-3)
+    shutil.rmtree(snap.parent, ignore_errors=True)
 
 
 MARKS = ("60", "330", "660", "1000", "1320")

@@ -12,9 +12,9 @@ asserted here, is the peer against libcosim's own call sequence replayed on
 topfuel's FMU units (``topfuel.peer.simulate_sequence``): same FMUs, same
 parameters from the .ssp, same initialization, same times.
 
-Step 0.5 ms: Jacobi with zero-order hold is stable there for both (the peer
-spins from 1 ms on, topfuel's Jacobi from 0.9 ms: benchmarks/peer_engine.py).
-Three full races at 0.5 ms: ~30 s on this machine.
+Step 0.5 ms: Jacobi with zero-order hold falls into tire spin from a few ms
+on (MODEL_NOTES; benchmarks/peer_engine.py scans the steps for both); 0.5 ms
+stays clear of it for both.  Three full races at 0.5 ms: ~30 s here.
 """
 from __future__ import annotations
 

@@ -36,12 +36,22 @@ def default_ssp() -> Path:
     """The .ssp of this source tree: FMUs from ``fmu_cache()`` and the
     parameter sets of ssp/, packaged by ``fmus.build.build_ssp`` (what
     ``topfuel build`` writes) into the cache folder."""
+    import hashlib
+
     from .fmus.build import build_ssp
+    from .fmus.ssp import SSD_NAME, SSP_DIR
     from .orchestrator.run import fmu_cache
 
     d = fmu_cache()
-    # packaged anew each time (~0.1 s): the parameter sets in ssp/ are not part of the FMU cache key
-    return build_ssp(d / "ssp", fmu_paths={p.stem: p for p in d.glob("*.fmu")})
+    # keyed by the SSD and parameter sets too (they are not part of the FMU cache key)
+    h = hashlib.sha1()
+    for f in [SSP_DIR / SSD_NAME] + sorted((SSP_DIR / "parameters").glob("*.ssv")):
+        h.update(f.name.encode())
+        h.update(f.read_bytes())
+    target = d / f"ssp-{h.hexdigest()[:12]}" / "topfuel.ssp"
+    if not target.exists():
+        build_ssp(target.parent, fmu_paths={p.stem: p for p in d.glob("*.fmu")})
+    return target
 
 
 class _Unit:
@@ -312,7 +322,8 @@ def add_arguments(p) -> None:
     p.add_argument("--ssp", default=None, help=".ssp archive (default: packaged from this source tree, "
                                                  "as `topfuel build` does)")
     p.add_argument("--step", type=float, default=0.0005,
-                   help="fixed step [s] (default 0.0005; Jacobi with zero-order hold spins from ~1 ms on)")
+                   help="fixed step [s] (default 0.0005: Jacobi with zero-order hold falls into tire spin "
+                        "at a few ms; benchmarks/peer_engine.py scans the steps)")
     p.add_argument("--stop-time", type=float, default=8.0)
     p.add_argument("--track-length", type=float, default=1320.0, choices=[1000.0, 1320.0])
     p.add_argument("--out", default=None, help="write results.csv, time slip and plots to this folder")
