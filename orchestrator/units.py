@@ -110,153 +110,25 @@ class ComponentUnit:
         pass
 
 
-class FMUUnit:
-    """An FMI 2.0 co-simulation FMU through fmpy's FMU2Slave."""
+class _FMUUnitBase:
+    """What the FMI 2.0 and 3.0 units share: the variable layout read from the
+    modelDescription, the unpacked folder, the log (messages routed to the
+    host's logger, errors kept for the one-line report), parameter checks,
+    and the per-step calls straight through ctypes with prebuilt arrays
+    (one set for inputs and rates, doStep, one get): fmpy's Python wrappers
+    cost more than the pythonfmu FMU's own work per call (TOOLCHAIN.md).
+    Subclasses give the version's slave class and C calls."""
+
+    FMI = "2.0"
 
     def __init__(self, name, fmu_path: Path, parameters: dict, logger=None, workdir=None):
         from fmpy import read_model_description
-        from fmpy.fmi2 import FMU2Slave
 
         self.name = name
         self.path = Path(fmu_path)
         self.md = read_model_description(str(self.path))
-        self._dir, self._owned = unpack(self.path, name, workdir)
-        vars_ = {v.name: v for v in self.md.modelVariables}
-        self.vars = vars_
-        self.inputs = [v.name for v in self.md.modelVariables if v.causality == "input" and not v.name.endswith(RATE_SUFFIX)]
-        self.outputs = [v.name for v in self.md.modelVariables if v.causality == "output"]
-        self._vr_in = [vars_[n].valueReference for n in self.inputs]
-        self._vr_rate = [vars_[n + RATE_SUFFIX].valueReference if n + RATE_SUFFIX in vars_ else None for n in self.inputs]
-        self._has_rates = all(v is not None for v in self._vr_rate)
-        self._vr_out = [vars_[n].valueReference for n in self.outputs]
-        self._bool_out = [vars_[n].type == "Boolean" for n in self.outputs]
-        for pname in parameters:
-            v = vars_.get(pname)
-            if v is None or v.causality != "parameter":
-                raise InputError(f"component {name} ({self.path.name}): the FMU has no parameter {pname!r}")
-        self._params = parameters
-        self._messages, self._errors = [], []
-        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=str(self._dir),
-                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
-        self._logger = logger
-        from fmpy.fmi2 import (fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2CallbackAllocateMemoryTYPE,
-                               fmi2CallbackFreeMemoryTYPE, calloc, free)
-        cb = fmi2CallbackFunctions()
-        cb.logger = fmi2CallbackLoggerTYPE(self._log)
-        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        self._callbacks = cb                  # keep alive as long as the instance
-        try:
-            self.fmu.instantiate(loggingOn=True, callbacks=cb)
-        except Exception:
-            raise SimulationError(f"component {name}: {self.path}: instantiation failed: {self.last_message()}") from None
-        self._rates_zero = [0.0] * len(self.inputs)
-
-    def _log(self, component_environment, instance_name, status, category, message, *args):
-        msg = message.decode(errors="replace") if isinstance(message, bytes) else str(message)
-        self._messages.append(msg)
-        if status >= 3:                         # fmi2Error / fmi2Fatal
-            self._errors.append(msg)
-        if self._logger is not None and status > 0:
-            self._logger(f"{self.name}: {msg}")
-
-    def last_message(self):
-        return self._messages[-1] if self._messages else "no message logged"
-
-    def initialize(self, t0, stop_time=None):
-        from fmpy.fmi1 import FMICallException
-
-        f = self.fmu
-        try:
-            f.setupExperiment(startTime=t0, stopTime=stop_time)
-            if self._params:
-                vrs = [self.vars[n].valueReference for n in self._params]
-                f.setReal(vrs, [float(v) for v in self._params.values()])
-            f.enterInitializationMode()
-            self._init_inputs = True
-        except FMICallException as exc:
-            raise SimulationError(f"component {self.name}: initialization failed: {self.last_message()}") from None
-
-    def exit_initialization(self):
-        from fmpy.fmi1 import FMICallException
-
-        try:
-            self.fmu.exitInitializationMode()
-        except FMICallException:
-            raise SimulationError(f"component {self.name}: initialization failed: {self.last_message()}") from None
-        if self._errors:
-            # pythonfmu 0.7.0 cannot return fmi2Error here: the FMU logs the error instead
-            raise InputError(f"component {self.name} ({self.path.name}): {self._errors[0].strip().splitlines()[0]}")
-
-    def _bind_step_calls(self):
-        """The per-step calls straight through ctypes with prebuilt arrays:
-        one fmi2SetReal for inputs and rates, fmi2DoStep, one fmi2GetReal.
-        fmpy's Python wrappers (argument conversion, call logging) cost more
-        than the pythonfmu FMU's own work per call (TOOLCHAIN.md)."""
-        from ctypes import c_double, c_uint
-
-        dll = self.fmu.dll
-        self._c_set, self._c_get, self._c_step = dll.fmi2SetReal, dll.fmi2GetReal, dll.fmi2DoStep
-        vr_set = self._vr_in + (self._vr_rate if self._has_rates else [])
-        self._n_in, self._n_set = len(self._vr_in), len(vr_set)
-        self._vr_set_c = (c_uint * len(vr_set))(*vr_set)
-        self._val_set_c = (c_double * len(vr_set))()
-        self._vr_get_c = (c_uint * len(self._vr_out))(*self._vr_out)
-        self._val_get_c = (c_double * len(self._vr_out))()
-        self._n_out = len(self._vr_out)
-
-    def set_inputs(self, values, rates=None):
-        if not hasattr(self, "_c_set"):
-            self._bind_step_calls()
-        n = self._n_in
-        buf = self._val_set_c
-        buf[0:n] = values
-        if self._has_rates:
-            buf[n:self._n_set] = self._rates_zero if rates is None else rates
-        status = self._c_set(self.fmu.component, self._vr_set_c, self._n_set, buf)
-        if status > 1:
-            raise SimulationError(f"component {self.name}: fmi2SetReal failed (status {status}): {self.last_message()}")
-
-    def do_step(self, t, h):
-        if not hasattr(self, "_c_step"):
-            self._bind_step_calls()
-        status = self._c_step(self.fmu.component, t, h, 1)
-        if status > 1:
-            raise SimulationError(f"component {self.name}: step at t = {t:.6f} s failed: {self.last_message()}")
-
-    def get_outputs(self):
-        if not hasattr(self, "_c_get"):
-            self._bind_step_calls()
-        status = self._c_get(self.fmu.component, self._vr_get_c, self._n_out, self._val_get_c)
-        if status > 1:
-            raise SimulationError(f"component {self.name}: fmi2GetReal failed (status {status}): {self.last_message()}")
-        return self._val_get_c[:]
-
-    def terminate(self):
-        try:
-            self.fmu.terminate()
-            self.fmu.freeInstance()
-        except Exception:
-            pass
-        if self._owned:
-            shutil.rmtree(self._dir, ignore_errors=True)
-
-
-class FMU3Unit:
-    """An FMI 3.0 co-simulation FMU through fmpy's FMU3Slave: the interface
-    of :class:`FMUUnit` (Float64 variables instead of Real; the per-step
-    calls likewise straight through ctypes)."""
-
-    def __init__(self, name, fmu_path: Path, parameters: dict, logger=None, workdir=None):
-        from fmpy import read_model_description
-        from fmpy.fmi3 import FMU3Slave
-
-        self.name = name
-        self.path = Path(fmu_path)
-        self.md = read_model_description(str(self.path))
-        if not self.md.fmiVersion.startswith("3."):
-            raise InputError(f"component {name}: {self.path.name} is an FMI {self.md.fmiVersion} FMU, not FMI 3.0")
-        self._dir, self._owned = unpack(self.path, name, workdir)
+        if self.md.fmiVersion[0] != self.FMI[0]:
+            raise InputError(f"component {name}: {self.path.name} is an FMI {self.md.fmiVersion} FMU, not FMI {self.FMI}")
         vars_ = {v.name: v for v in self.md.modelVariables}
         self.vars = vars_
         self.inputs = [v.name for v in self.md.modelVariables if v.causality == "input" and not v.name.endswith(RATE_SUFFIX)]
@@ -272,19 +144,19 @@ class FMU3Unit:
         self._params = parameters
         self._messages, self._errors = [], []
         self._logger = logger
-        self.fmu = FMU3Slave(guid=self.md.guid, unzipDirectory=str(self._dir),
-                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
+        self._rates_zero = [0.0] * len(self.inputs)
+        self._dir, self._owned = unpack(self.path, name, workdir)
         try:
-            self.fmu.instantiate(loggingOn=True, logMessage=self._log)
+            self.fmu = self._instantiate()
         except Exception:
             raise SimulationError(f"component {name}: {self.path}: instantiation failed: {self.last_message()}") from None
-        self._rates_zero = [0.0] * len(self.inputs)
         self._bind_step_calls()
 
-    def _log(self, instance_environment, status, category, message):
+    # -- log ------------------------------------------------------------------------------
+    def _record(self, status, message):
         msg = message.decode(errors="replace") if isinstance(message, bytes) else str(message)
         self._messages.append(msg)
-        if status >= 3:                         # fmi3Error / fmi3Fatal
+        if status >= 3:                         # Error / Fatal
             self._errors.append(msg)
         if self._logger is not None and status > 0:
             self._logger(f"{self.name}: {msg}")
@@ -292,15 +164,15 @@ class FMU3Unit:
     def last_message(self):
         return self._messages[-1] if self._messages else "no message logged"
 
+    # -- initialization ---------------------------------------------------------------------
+    def _param_values(self):
+        return [self.vars[n].valueReference for n in self._params], [float(v) for v in self._params.values()]
+
     def initialize(self, t0, stop_time=None):
         from fmpy.fmi1 import FMICallException
 
-        f = self.fmu
         try:
-            if self._params:                    # initial="exact" parameters: set in Instantiated
-                vrs = [self.vars[n].valueReference for n in self._params]
-                f.setFloat64(vrs, [float(v) for v in self._params.values()])
-            f.enterInitializationMode(startTime=t0, stopTime=stop_time)
+            self._enter_initialization(t0, stop_time)
         except FMICallException:
             raise SimulationError(f"component {self.name}: initialization failed: {self.last_message()}") from None
 
@@ -312,17 +184,14 @@ class FMU3Unit:
         except FMICallException:
             raise SimulationError(f"component {self.name}: initialization failed: {self.last_message()}") from None
         if self._errors:
-            # pythonfmu3 cannot return fmi3Error here either: the FMU logs the error instead
+            # pythonfmu (0.7.0, and pythonfmu3) cannot return Error here: the FMU logs the error instead
             raise InputError(f"component {self.name} ({self.path.name}): {self._errors[0].strip().splitlines()[0]}")
 
+    # -- stepping ---------------------------------------------------------------------------
     def _bind_step_calls(self):
-        """fmi3SetFloat64 (inputs and rates), fmi3DoStep and fmi3GetFloat64
-        through ctypes with prebuilt arrays (fmpy's wrappers cost more than
-        the FMU's own work per call), as in :class:`FMUUnit`."""
-        from ctypes import byref, c_bool, c_double, c_uint32
+        from ctypes import c_double, c_uint32
 
-        dll = self.fmu.dll
-        self._c_set, self._c_get, self._c_step = dll.fmi3SetFloat64, dll.fmi3GetFloat64, dll.fmi3DoStep
+        self._c_set, self._c_get, self._c_step = self._c_functions()
         vr_set = self._vr_in + (self._vr_rate if self._has_rates else [])
         self._n_in, self._n_set = len(self._vr_in), len(vr_set)
         self._vr_set_c = (c_uint32 * len(vr_set))(*vr_set)
@@ -330,9 +199,11 @@ class FMU3Unit:
         self._vr_get_c = (c_uint32 * len(self._vr_out))(*self._vr_out)
         self._val_get_c = (c_double * len(self._vr_out))()
         self._n_out = len(self._vr_out)
-        self._flags = [c_bool(), c_bool(), c_bool()]   # eventHandlingNeeded, terminateSimulation, earlyReturn
-        self._last_t = c_double()
-        self._step_out = tuple(byref(x) for x in self._flags) + (byref(self._last_t),)
+        self._set_args = (self._vr_set_c, self._n_set, self._val_set_c) + self._array_size(self._n_set)
+        self._get_args = (self._vr_get_c, self._n_out, self._val_get_c) + self._array_size(self._n_out)
+
+    def _array_size(self, n):
+        return ()
 
     def set_inputs(self, values, rates=None):
         n = self._n_in
@@ -340,19 +211,21 @@ class FMU3Unit:
         buf[0:n] = values
         if self._has_rates:
             buf[n:self._n_set] = self._rates_zero if rates is None else rates
-        status = self._c_set(self.fmu.component, self._vr_set_c, self._n_set, buf, self._n_set)
+        status = self._c_set(self.fmu.component, *self._set_args)
         if status > 1:
-            raise SimulationError(f"component {self.name}: fmi3SetFloat64 failed (status {status}): {self.last_message()}")
+            raise SimulationError(f"component {self.name}: {self._c_set.__name__} failed (status {status}): "
+                                  f"{self.last_message()}")
 
     def do_step(self, t, h):
-        status = self._c_step(self.fmu.component, t, h, True, *self._step_out)
+        status = self._c_step(self.fmu.component, t, h, *self._step_args)
         if status > 1:
             raise SimulationError(f"component {self.name}: step at t = {t:.6f} s failed: {self.last_message()}")
 
     def get_outputs(self):
-        status = self._c_get(self.fmu.component, self._vr_get_c, self._n_out, self._val_get_c, self._n_out)
+        status = self._c_get(self.fmu.component, *self._get_args)
         if status > 1:
-            raise SimulationError(f"component {self.name}: fmi3GetFloat64 failed (status {status}): {self.last_message()}")
+            raise SimulationError(f"component {self.name}: {self._c_get.__name__} failed (status {status}): "
+                                  f"{self.last_message()}")
         return self._val_get_c[:]
 
     def terminate(self):
@@ -363,6 +236,71 @@ class FMU3Unit:
             pass
         if self._owned:
             shutil.rmtree(self._dir, ignore_errors=True)
+
+
+class FMUUnit(_FMUUnitBase):
+    """An FMI 2.0 co-simulation FMU through fmpy's FMU2Slave."""
+
+    FMI = "2.0"
+
+    def _instantiate(self):
+        from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, free)
+
+        fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=str(self._dir),
+                        modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=self.name)
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(lambda env, inst, status, cat, msg, *a: self._record(status, msg))
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        self._callbacks = cb                  # keep alive as long as the instance
+        fmu.instantiate(loggingOn=True, callbacks=cb)
+        return fmu
+
+    def _enter_initialization(self, t0, stop_time):
+        f = self.fmu
+        f.setupExperiment(startTime=t0, stopTime=stop_time)
+        if self._params:
+            f.setReal(*self._param_values())
+        f.enterInitializationMode()
+
+    def _c_functions(self):
+        dll = self.fmu.dll
+        self._step_args = (1,)                # noSetFMUStatePriorToCurrentPoint
+        return dll.fmi2SetReal, dll.fmi2GetReal, dll.fmi2DoStep
+
+
+class FMU3Unit(_FMUUnitBase):
+    """An FMI 3.0 co-simulation FMU through fmpy's FMU3Slave (Float64
+    variables instead of Real)."""
+
+    FMI = "3.0"
+
+    def _instantiate(self):
+        from fmpy.fmi3 import FMU3Slave
+
+        fmu = FMU3Slave(guid=self.md.guid, unzipDirectory=str(self._dir),
+                        modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=self.name)
+        fmu.instantiate(loggingOn=True, logMessage=lambda env, status, cat, msg: self._record(status, msg))
+        return fmu
+
+    def _enter_initialization(self, t0, stop_time):
+        f = self.fmu
+        if self._params:                      # initial="exact" parameters: set in Instantiated
+            f.setFloat64(*self._param_values())
+        f.enterInitializationMode(startTime=t0, stopTime=stop_time)
+
+    def _array_size(self, n):
+        return (n,)                           # FMI 3 get/set also take the values array's size
+
+    def _c_functions(self):
+        from ctypes import byref, c_bool, c_double
+
+        dll = self.fmu.dll
+        self._flags = [c_bool(), c_bool(), c_bool()]   # eventHandlingNeeded, terminateSimulation, earlyReturn
+        self._last_t = c_double()
+        self._step_args = (True,) + tuple(byref(x) for x in self._flags) + (byref(self._last_t),)
+        return dll.fmi3SetFloat64, dll.fmi3GetFloat64, dll.fmi3DoStep
 
 
 def fmu_unit(name, fmu_path: Path, parameters: dict, logger=None, workdir=None):
