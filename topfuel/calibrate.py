@@ -33,14 +33,20 @@ FREE = {"EngineClutch": [f"fuel_{i}" for i in range(len(FUEL_KNOTS))] + ["clutch
 LOWER = [0.3] * len(FUEL_KNOTS) + [500.0, 0.0, 0.3] + [0.8]
 UPPER = [2.0] * len(FUEL_KNOTS) + [8000.0, 15000.0, 5.0] + [2.0]
 #: residual scales: 5 ms per mark, 0.75 mph per trap (half the acceptance bands
-#: of the issue), and a small smoothness weight on the fuel schedule
-T_SCALE, V_SCALE, SMOOTH = 0.005, 0.75, 0.05
+#: of the issue), and a weak smoothness weight on the fuel schedule (a second
+#: difference of 0.15 costs as much as a 5 ms miss)
+T_SCALE, V_SCALE, SMOOTH = 0.005, 0.75, 0.15
 #: traction margin: the fitted run must keep its slip below (1 - margin) * slip_peak
 #: at all times.  A run that rides the traction peak is fragile: any coupling error
 #: (a co-simulation step) tips it over the peak into sustained spin (measured: the
 #: first calibration, without this, put the launch on the peak and every
 #: co-simulation step spun, ET 5.08 s).  Violations cost 1 per 1 % of slip_peak.
 MARGIN, MARGIN_SCALE = 0.10, 0.01
+#: engine operating range: the power curve P = P_r (x + x^2 - x^3) holds in the
+#: 6000-8400 rpm range the thesis gives (3.4); below it the curve's torque keeps
+#: rising, and without this bound the fit (measured) bogged the engine down to
+#: 2400 rpm and locked the clutch at 42 ft.  Cost 1 per 50 rpm below 6000 rpm.
+MIN_ENGINE_RPM, RPM_SCALE = 6000.0, 50.0
 
 
 def _free_names():
@@ -109,12 +115,15 @@ def calibrate(race_name: str = "quickest-2004", ssd=None, rtol: float = 1e-6, ma
         r.extend(np.diff(fuel, 2) / SMOOTH)
         s_max = float(np.max(res.signals["RearTire.slip"]))
         r.append(max(0.0, s_max / slip_peak - (1.0 - margin)) / MARGIN_SCALE)
+        rpm_min = float(np.min(res.signals["EngineClutch.engine_speed"])) * 30.0 / np.pi
+        r.append(max(0.0, MIN_ENGINE_RPM - rpm_min) / RPM_SCALE)
         et = ts.elapsed_time
         cost = float(np.sum(np.square(r)))
         if cost < best[0]:
             best[0], best[1] = cost, np.array(xv)
         progress(f"  solve {count[0]:4d}  {time.perf_counter() - t0:7.1f} s  ET {et if et is None else round(et, 4)}  "
                  f"|r_slip| {np.linalg.norm(r[:len(marks) + len(traps)]):.3f}  max slip/peak {s_max / slip_peak:.3f}"
+                 f"  min {rpm_min:.0f} rpm"
                  f"  cost {cost:.3f} (best {best[0]:.3f})")
         return np.array(r)
 
