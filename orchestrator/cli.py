@@ -32,6 +32,8 @@ def add_arguments(p):
     p.add_argument("--hold", type=int, choices=(0, 1), default=d.hold, help="input hold order (default 1)")
     p.add_argument("--launch-step", type=float, default=d.launch_step, help=f"macro step during launch [s] (default {d.launch_step})")
     p.add_argument("--launch-duration", type=float, default=d.launch_duration, help=f"launch phase [s] (default {d.launch_duration})")
+    p.add_argument("--no-refresh", dest="refresh", action="store_false",
+                   help="do not refresh direct-feedthrough outputs after each step (plain Jacobi/Gauss-Seidel, as libcosim)")
     p.add_argument("--param", action="append", default=[], metavar="Component.name=value", help="override a parameter (repeatable)")
     p.add_argument("--use", action="append", default=[], metavar="Component=implementation", help="another shipped implementation")
     p.add_argument("--fmu", action="append", default=[], metavar="Component=path.fmu", help="another FMU with the same interface")
@@ -50,7 +52,8 @@ def run(args) -> int:
     from .run import simulate
 
     opt = MasterOptions(step=args.step, algorithm=args.algorithm, hold=args.hold, launch_step=args.launch_step,
-                        launch_duration=args.launch_duration, stop_time=args.stop_time)
+                        launch_duration=args.launch_duration, stop_time=args.stop_time,
+                        refresh=args.refresh)
     res = simulate(args.ssp, opt, params=parse_param_overrides(args.param), fmu_overrides=_pairs(args.fmu, "--fmu"),
                    use=_pairs(args.use, "--use"), track_length=args.track_length, out_dir=args.out,
                    in_process=args.in_process, progress=args.progress, fmi_version=args.fmi_version,

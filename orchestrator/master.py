@@ -12,7 +12,8 @@
   never by summing floats.
 * After every macro step the outputs are refreshed in the unit order with
   the final inputs, so that direct-feedthrough outputs (traction on speed)
-  are consistent at the communication point.
+  are consistent at the communication point (``refresh=False``: not, as
+  libcosim and other engines step).
 
 The execution loop calls observers (``observers``) after each exchange; it
 knows nothing about what they record.  No physics here.
@@ -39,6 +40,11 @@ class MasterOptions:
     launch_duration: float = 0.3
     stop_time: float = 8.0
     order: tuple = DEFAULT_ORDER
+    #: refresh the outputs after every macro step (inputs set again, outputs
+    #: re-read in unit order) so that direct-feedthrough outputs belong to the
+    #: final inputs; False: plain Jacobi/Gauss-Seidel as other engines step it
+    #: (libcosim, docs/peer_engine.md)
+    refresh: bool = True
 
     def check(self):
         if self.algorithm not in ALGORITHMS:
@@ -141,7 +147,8 @@ class Master:
         self.y = y_new
         self.y_prev, self.h_prev = y_old, h
         # refresh direct-feedthrough outputs with the final inputs at t + h
-        self.exchange(t + h)
+        if self.opt.refresh:
+            self.exchange(t + h)
         return any(self.y[i][k] != y_old[i][k] for i, slots in enumerate(self.mode_slots) for k in slots)
 
     def run(self, observers=()):
