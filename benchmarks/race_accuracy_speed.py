@@ -11,7 +11,6 @@ Prints, for the defaults of `topfuel run` (and optional other settings):
 Usage: python benchmarks/race_accuracy_speed.py [--step 0.01] [--repeat 3]
 """
 import argparse
-import time
 
 from topfuel.orchestrator.master import MasterOptions
 from topfuel.orchestrator.run import simulate

@@ -160,17 +160,29 @@ class RearTire(Component):
         w = omega / p.stiffness_ref_speed
         return p.k_vertical_low * (1.0 + p.stiffness_gain * w * w)
 
-    def _forces(self, omega, v, h, hdot):
+    def load(self, omega, h, hdot):
+        """Free radius r3, vertical stiffness k, load N_rt and its offset a_rt
+        at angular speed ``omega`` and axle height/vertical speed ``h``, ``hdot``."""
         p = self.p
         r3 = self.free_radius(omega)
         k = self.vertical_stiffness(omega)
         N = k * (r3 - h) - p.damping * hdot                                     # 5.15
         if N < 0.0 or h >= r3:
             N = 0.0
-        b = math.sqrt(max(r3 * r3 - h * h, 0.0))                                  # half contact length
+        b = math.sqrt(max(r3 * r3 - h * h, 0.0))                                # half contact length
         a = p.load_offset_factor * b                                            # 5.16: b/3
-        slip = (omega * h - v) / max(abs(v), p.slip_speed_eps)                  # 5.17
-        mu = traction_ratio(slip, v, self._peaks, p.slip_peak, p.ratio_at_slip_one)
+        return r3, k, N, a
+
+    def traction_ratio(self, slip, speed):
+        """mu(s, v): the piecewise-linear curve of chapter 5 (a subclass may
+        replace the curve alone)."""
+        p = self.p
+        return traction_ratio(slip, speed, self._peaks, p.slip_peak, p.ratio_at_slip_one)
+
+    def _forces(self, omega, v, h, hdot):
+        r3, k, N, a = self.load(omega, h, hdot)
+        slip = (omega * h - v) / max(abs(v), self.p.slip_speed_eps)             # 5.17
+        mu = self.traction_ratio(slip, v)
         return r3, k, N, a, slip, mu, mu * N
 
     def _accel(self, omega, T, I_lock, Fx, N, a, h):

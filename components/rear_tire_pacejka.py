@@ -31,7 +31,7 @@ import math
 
 import numpy as np
 
-from .base import P, floats, interp_linear
+from .base import P, interp_linear
 from .rear_tire import MPH, TRACTION_SPEEDS_MPH, RearTire, traction_ratio
 
 #: the magic formula for the thesis-5.3 curve (slip_peak 0.10, 60 % of the peak from
@@ -122,36 +122,3 @@ class RearTirePacejka(RearTire):
         """mu(s, v) = D(v) MF(s): odd in s, D interpolated as the baseline's peak."""
         D = interp_linear(abs(speed) / MPH, TRACTION_SPEEDS_MPH, self._D)
         return D * magic_formula(float(slip), self.p.mf_B, self.p.mf_C, self.p.mf_E)
-
-    def _tire(self, omega, v, h, hdot):
-        p = self.p
-        r3 = self.free_radius(omega)                                            # 6.24
-        k = self.vertical_stiffness(omega)
-        N = k * (r3 - h) - p.damping * hdot                                     # 5.15
-        if N < 0.0 or h >= r3:
-            N = 0.0
-        a = p.load_offset_factor * math.sqrt(max(r3 * r3 - h * h, 0.0))        # 5.16
-        slip = (omega * h - v) / max(abs(v), p.slip_speed_eps)                  # 5.17
-        mu = self.traction_ratio(slip, v)
-        return r3, k, N, a, slip, mu, mu * N
-
-    def _wheel_accel(self, omega, T, I_lock, Fx, N, a, h):
-        p = self.p
-        I_spin = self.spin_inertia(omega)
-        I_dt = I_spin + (p.inertia_driveline + I_lock) * p.final_drive ** 2     # 3.30
-        alpha = (p.efficiency * p.final_drive * T - Fx * h - N * a) / I_dt      # 3.29
-        return alpha, I_spin, I_dt
-
-    def derivatives(self, t, x, u):
-        omega = float(x[0])
-        T, I_lock, v, h, hdot = floats(u)
-        r3, k, N, a, slip, mu, Fx = self._tire(omega, v, h, hdot)
-        return np.array([self._wheel_accel(omega, T, I_lock, Fx, N, a, h)[0]])
-
-    def outputs(self, t, x, u):
-        omega = float(x[0])
-        T, I_lock, v, h, hdot = floats(u)
-        r3, k, N, a, slip, mu, Fx = self._tire(omega, v, h, hdot)
-        alpha, I_spin, I_dt = self._wheel_accel(omega, T, I_lock, Fx, N, a, h)
-        n = self.p.final_drive
-        return np.array([Fx, N, a, omega, r3, slip, mu, n * omega, n * alpha, I_spin * alpha, k, I_dt])

@@ -24,12 +24,10 @@ interface); ``slip`` is now the state kappa.
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from .base import P, St, floats
-from .rear_tire import TRACTION_SPEEDS_MPH, RearTire, traction_ratio
+from .rear_tire import RearTire
 
 #: the baseline's parameters this model keeps (all but the slip regularisation)
 _KEPT = tuple(v for v in RearTire.PARAMETERS if v.name != "slip_speed_eps")
@@ -60,43 +58,26 @@ class RearTireTransient(RearTire):
         "inertia": ("locked_inertia",),
     }
 
-    def setup(self):
-        p = self.p
-        self._mu_peaks = tuple(getattr(p, f"mu_peak_{v}") * p.traction_scale for v in TRACTION_SPEEDS_MPH)
-
     def slip_rate(self, omega, kappa, v, h):
         """d(kappa)/dt of the relaxation-length model [1/s]."""
         return (omega * h - v - abs(v) * kappa) / self.p.relaxation_length
 
     def _tire(self, omega, kappa, v, h, hdot):
-        p = self.p
-        r3 = self.free_radius(omega)                                            # 6.24
-        k = self.vertical_stiffness(omega)
-        N = k * (r3 - h) - p.damping * hdot                                     # 5.15
-        if N < 0.0 or h >= r3:
-            N = 0.0
-        a = p.load_offset_factor * math.sqrt(max(r3 * r3 - h * h, 0.0))        # 5.16
-        mu = traction_ratio(kappa, v, self._mu_peaks, p.slip_peak, p.ratio_at_slip_one)
+        r3, k, N, a = self.load(omega, h, hdot)                                 # 6.24, 5.15, 5.16
+        mu = self.traction_ratio(kappa, v)
         return r3, k, N, a, mu, mu * N
-
-    def _wheel_accel(self, omega, T, I_lock, Fx, N, a, h):
-        p = self.p
-        I_spin = self.spin_inertia(omega)
-        I_dt = I_spin + (p.inertia_driveline + I_lock) * p.final_drive ** 2     # 3.30
-        alpha = (p.efficiency * p.final_drive * T - Fx * h - N * a) / I_dt      # 3.29
-        return alpha, I_spin, I_dt
 
     def derivatives(self, t, x, u):
         omega, kappa = floats(x)
         T, I_lock, v, h, hdot = floats(u)
         r3, k, N, a, mu, Fx = self._tire(omega, kappa, v, h, hdot)
-        alpha = self._wheel_accel(omega, T, I_lock, Fx, N, a, h)[0]
+        alpha = self._accel(omega, T, I_lock, Fx, N, a, h)[0]
         return np.array([alpha, self.slip_rate(omega, kappa, v, h)])
 
     def outputs(self, t, x, u):
         omega, kappa = floats(x)
         T, I_lock, v, h, hdot = floats(u)
         r3, k, N, a, mu, Fx = self._tire(omega, kappa, v, h, hdot)
-        alpha, I_spin, I_dt = self._wheel_accel(omega, T, I_lock, Fx, N, a, h)
+        alpha, I_spin, I_dt = self._accel(omega, T, I_lock, Fx, N, a, h)
         n = self.p.final_drive
         return np.array([Fx, N, a, omega, r3, kappa, mu, n * omega, n * alpha, I_spin * alpha, k, I_dt])

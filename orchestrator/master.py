@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ..errors import InputError, SimulationError
+from ..errors import InputError
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
 DEFAULT_ORDER = ("Chassis", "Aerodynamics", "RearTire", "EngineClutch")

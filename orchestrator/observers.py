@@ -9,7 +9,6 @@ import time as _time
 
 import numpy as np
 
-from ..race import STAGE_FT
 
 
 class Observer:

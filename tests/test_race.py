@@ -1,6 +1,5 @@
 """Monolithic reference and co-simulation of the shipped race, end to end, and bad input."""
 import json
-import os
 import shutil
 import subprocess
 import sys
@@ -9,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from topfuel.errors import InputError, SimulationError
+from topfuel.errors import InputError
 from topfuel.orchestrator.master import MasterOptions
 from topfuel.orchestrator.run import simulate
 from topfuel.orchestrator.ssp import default_ssd

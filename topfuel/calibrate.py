@@ -11,7 +11,6 @@ files (with their source), which is how the shipped defaults were made.
 """
 from __future__ import annotations
 
-import sys
 import time
 
 import numpy as np
@@ -23,7 +22,6 @@ from .components.rear_tire import TRACTION_SPEEDS_MPH
 from .components.traction_inverse import peak_table
 from .errors import SimulationError
 from .orchestrator.ssp import load_system
-from .race import MPH
 from .reference import simulate_reference
 from .system import ComponentSystem
 

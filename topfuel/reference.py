@@ -13,10 +13,8 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 import time as _time
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
