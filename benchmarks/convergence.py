@@ -2,10 +2,12 @@
 
 For each algorithm (Gauss-Seidel, Jacobi) and input hold order (0, 1) it runs
 the shipped race at the macro steps 0.1 ... 20 ms, with the same step from
-the start (no launch multirate, so the step alone is studied), and prints the
-elapsed-time, 60-ft and trap-speed errors against ``topfuel reference``
-(LSODA, rtol 1e-8), marking runs that fall into tire spin or do not finish.
-A last row gives `topfuel run`'s defaults (10 ms, 1 ms launch step).
+the start (uniform: the step alone is studied), and, for steps above the
+launch step (1 ms), once more with that launch step for the first 0.3 s
+(multirate, as `topfuel run` does).  It prints the elapsed-time, 60-ft and
+trap-speed errors against ``topfuel reference`` (LSODA, rtol 1e-8), marking
+runs that fall into tire spin or do not finish.  A last row gives
+`topfuel run`'s defaults (10 ms, 1 ms launch step).
 
 It saves the table (CSV) and a log-log plot of |ET error| against the step.
 
@@ -19,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import math
 import sys
 import time
 from pathlib import Path
@@ -65,6 +66,8 @@ def main(argv=None):
     ap.add_argument("--algorithms", nargs="+", choices=ALGORITHMS, default=list(ALGORITHMS))
     ap.add_argument("--holds", type=int, nargs="+", choices=(0, 1), default=[0, 1])
     ap.add_argument("--in-process", action="store_true", help="step the component objects without FMI")
+    ap.add_argument("--launch-step", type=float, default=1.0,
+                    help="launch step [ms] of the multirate series (0: uniform steps only)")
     ap.add_argument("--csv", default=str(ROOT / "benchmarks" / "results" / "convergence.csv"))
     ap.add_argument("--plot", default=str(ROOT / "docs" / "convergence.png"))
     a = ap.parse_args(argv)
@@ -74,22 +77,29 @@ def main(argv=None):
     print(f"reference (LSODA rtol 1e-8): ET {ref.timeslip.elapsed_time:.5f} s, "
           f"1320 ft trap {ref.timeslip.trap_mph['1320']:.3f} mph ({ref.wall_time:.1f} s wall)", flush=True)
     kind = "in-process" if a.in_process else "FMI"
-    runs = [(alg, hold, h) for alg in a.algorithms for hold in a.holds for h in a.steps]
-    runs.append(("defaults", None, None))
+    runs = [(alg, hold, h, None) for alg in a.algorithms for hold in a.holds for h in a.steps]
+    if a.launch_step > 0:
+        runs += [(alg, hold, h, a.launch_step) for alg in a.algorithms for hold in a.holds for h in a.steps
+                 if h > a.launch_step]
+    runs.append(("defaults", None, None, None))
     rows = []
-    print(f"{'algorithm':>12} {'hold':>4} {'step ms':>8} {'ET err ms':>9} {'60ft ms':>9} {'max mark':>9} "
+    print(f"{'algorithm':>12} {'hold':>4} {'step ms':>8} {'launch':>6} {'ET err ms':>9} {'60ft ms':>9} {'max mark':>9} "
           f"{'trap mph':>9} {'spin':>5} {'wall s':>7}  ({kind})", flush=True)
-    for i, (alg, hold, h) in enumerate(runs, 1):
+    for i, (alg, hold, h, hl) in enumerate(runs, 1):
         if alg == "defaults":
             opt = MasterOptions()
-            label_alg, label_hold, label_step = "defaults", opt.hold, opt.step * 1e3
-        else:
+            label_alg, label_hold, label_step, label_launch = "defaults", opt.hold, opt.step * 1e3, opt.launch_step * 1e3
+        elif hl is None:
             opt = MasterOptions(step=h * 1e-3, algorithm=alg, hold=hold, launch_step=h * 1e-3, launch_duration=0.0)
-            label_alg, label_hold, label_step = alg, hold, h
+            label_alg, label_hold, label_step, label_launch = alg, hold, h, h
+        else:
+            opt = MasterOptions(step=h * 1e-3, algorithm=alg, hold=hold, launch_step=hl * 1e-3)
+            label_alg, label_hold, label_step, label_launch = alg, hold, h, hl
         res, failure = run_one(opt, a.in_process)
         if res is None:
-            print(f"{label_alg:>12} {label_hold:>4} {label_step:8g}  failed: {failure}", flush=True)
-            rows.append(dict(algorithm=label_alg, hold=label_hold, step_ms=label_step, failed=failure))
+            print(f"{label_alg:>12} {label_hold:>4} {label_step:8g} {label_launch:6g}  failed: {failure}", flush=True)
+            rows.append(dict(algorithm=label_alg, hold=label_hold, step_ms=label_step, launch_step_ms=label_launch,
+                             failed=failure))
             continue
         e = errors(res, ref)
         marks = [abs(e[k]) for k in MARKS if e[k] is not None]
@@ -97,10 +107,10 @@ def main(argv=None):
         spin = bool(res.timeslip.tire_spin)
         finished = e["1320"] is not None
         flag = "SPIN" if spin else ("DNF" if not finished else "")
-        print(f"{label_alg:>12} {label_hold:>4} {label_step:8g} {fmt(e['1320'])} {fmt(e['60'])} {fmt(max_mark)} "
+        print(f"{label_alg:>12} {label_hold:>4} {label_step:8g} {label_launch:6g} {fmt(e['1320'])} {fmt(e['60'])} {fmt(max_mark)} "
               f"{fmt(e['trap_1320'], 1.0)} {flag:>5} {res.wall_time:7.2f}   [{i}/{len(runs)}, "
               f"{time.perf_counter() - t0:.0f} s]", flush=True)
-        rows.append(dict(algorithm=label_alg, hold=label_hold, step_ms=label_step,
+        rows.append(dict(algorithm=label_alg, hold=label_hold, step_ms=label_step, launch_step_ms=label_launch,
                          et_error_ms=None if e["1320"] is None else 1e3 * e["1320"],
                          error_60ft_ms=None if e["60"] is None else 1e3 * e["60"],
                          max_mark_error_ms=None if max_mark is None else 1e3 * max_mark,
@@ -110,7 +120,7 @@ def main(argv=None):
 
     out = Path(a.csv)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fields = ["algorithm", "hold", "step_ms", "et_error_ms", "error_60ft_ms", "max_mark_error_ms",
+    fields = ["algorithm", "hold", "step_ms", "launch_step_ms", "et_error_ms", "error_60ft_ms", "max_mark_error_ms",
               "trap_660_error_mph", "trap_1320_error_mph", "tire_spin", "finished", "wall_s", "failed"]
     with open(out, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=fields)
@@ -118,11 +128,12 @@ def main(argv=None):
         for r in rows:
             w.writerow({k: r.get(k, "") for k in fields})
     print(f"table: {out}")
-    plot(rows, ref, Path(a.plot), kind)
+    plot([r for r in rows if r["algorithm"] != "defaults"] + [r for r in rows if r["algorithm"] == "defaults"],
+         ref, Path(a.plot), kind, a.launch_step)
     print(f"plot: {a.plot}  ({time.perf_counter() - t0:.0f} s in all)")
 
 
-def plot(rows, ref, path: Path, kind: str):
+def plot(rows, ref, path: Path, kind: str, launch: float = 1.0):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -131,16 +142,23 @@ def plot(rows, ref, path: Path, kind: str):
     styles = {("gauss-seidel", 1): ("C0", "o"), ("gauss-seidel", 0): ("C1", "s"),
               ("jacobi", 1): ("C2", "^"), ("jacobi", 0): ("C3", "v")}
     for (alg, hold), (color, marker) in styles.items():
-        pts = [r for r in rows if r["algorithm"] == alg and r["hold"] == hold and r.get("et_error_ms") is not None]
-        if not pts:
-            continue
-        for ax, key in ((ax1, "et_error_ms"), (ax2, "trap_1320_error_mph")):
-            xs = [r["step_ms"] for r in pts]
-            ys = [max(abs(r[key]), 1e-6) for r in pts]
-            ax.plot(xs, ys, color=color, marker=marker, label=f"{alg}, hold {hold}")
-            spun = [(x, y) for x, y, r in zip(xs, ys, pts) if r["tire_spin"]]
-            if spun:
-                ax.scatter(*zip(*spun), s=140, facecolors="none", edgecolors="k", zorder=5)
+        for multirate in (False, True):
+            # uniform: launch step = step; multirate: the launch step fixed (it meets the uniform
+            # series at step = launch step)
+            pts = [r for r in rows if r["algorithm"] == alg and r["hold"] == hold and r.get("et_error_ms") is not None
+                   and (r["launch_step_ms"] == launch if multirate else r["launch_step_ms"] == r["step_ms"])]
+            if multirate and len(pts) < 2:
+                continue
+            if not pts:
+                continue
+            for ax, key in ((ax1, "et_error_ms"), (ax2, "trap_1320_error_mph")):
+                xs = [r["step_ms"] for r in pts]
+                ys = [max(abs(r[key]), 1e-6) for r in pts]
+                ax.plot(xs, ys, color=color, marker=marker, ls="--" if multirate else "-",
+                        label=f"{alg}, hold {hold}" + (f", {launch:g} ms launch step" if multirate else ""))
+                spun = [(x, y) for x, y, r in zip(xs, ys, pts) if r["tire_spin"]]
+                if spun:
+                    ax.scatter(*zip(*spun), s=140, facecolors="none", edgecolors="k", zorder=5)
     d = [r for r in rows if r["algorithm"] == "defaults" and r.get("et_error_ms") is not None]
     if d:
         ax1.scatter([d[0]["step_ms"]], [max(abs(d[0]["et_error_ms"]), 1e-6)], marker="*", s=200, color="k",
@@ -155,9 +173,9 @@ def plot(rows, ref, path: Path, kind: str):
         ax.set_xlabel("macro step [ms]")
         ax.set_ylabel(lab)
         ax.grid(True, which="both", alpha=0.3)
-    ax1.legend(fontsize=8)
+    ax1.legend(fontsize=7)
     fig.suptitle(f"co-simulation ({kind}) vs monolithic reference (ET {ref.timeslip.elapsed_time:.4f} s); "
-                 f"circled: sustained tire spin; dashed: acceptance", fontsize=9)
+                 f"circled: sustained tire spin; grey: acceptance (1 ms, 0.1 mph)", fontsize=9)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
