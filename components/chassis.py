@@ -35,6 +35,44 @@ from .base import Component, In, Out, P, St, floats
 G_FT = 32.174           # ft/s^2, standard gravity
 
 
+def _newton2(f, q0, tol=1e-12, maxit=50):
+    """Solve f(q) = 0 for two unknowns by Newton's method with a forward-
+    difference Jacobian and step halving; returns (q, message), q None if it
+    fails.  (Hand-written rather than scipy.optimize.fsolve so that the
+    Chassis FMU needs numpy alone: importing scipy.optimize in the FMU cost
+    ~0.4 s of every run.)"""
+    q = [float(q0[0]), float(q0[1])]
+    r = list(f(q))
+    norm = math.hypot(*r)
+    for it in range(maxit):
+        if norm <= tol:
+            return q, f"converged in {it} iterations"
+        J = []
+        for j in range(2):
+            dq = 1e-7 * max(1.0, abs(q[j]))
+            qp = list(q)
+            qp[j] += dq
+            rp = f(qp)
+            J.append(((rp[0] - r[0]) / dq, (rp[1] - r[1]) / dq))
+        (a, c), (b, d) = J                       # columns: d r / d q_j
+        det = a * d - b * c
+        if det == 0.0 or not math.isfinite(det):
+            return None, f"singular Jacobian at iteration {it}"
+        step = ((d * r[0] - b * r[1]) / det, (a * r[1] - c * r[0]) / det)
+        lam = 1.0
+        while lam > 1e-4:
+            qn = [q[0] - lam * step[0], q[1] - lam * step[1]]
+            rn = list(f(qn))
+            nn = math.hypot(*rn)
+            if math.isfinite(nn) and nn < norm:
+                break
+            lam *= 0.5
+        else:
+            return (q, "converged (no further decrease)") if norm <= 1e-8 else (None, f"no decrease at iteration {it}")
+        q, r, norm = qn, rn, nn
+    return (q, f"stopped after {maxit} iterations") if norm <= 1e-8 else (None, f"no convergence in {maxit} iterations")
+
+
 class Chassis(Component):
     name = "Chassis"
     description = "Rigid chassis with rear and front axles: longitudinal, vertical and pitch motion, front tires, exhaust, ram drag"
@@ -229,8 +267,6 @@ class Chassis(Component):
         """Static equilibrium at rest: the rear tire acts as a linear spring of
         stiffness ``rear_stiffness`` and free radius ``rear_free_radius`` (inputs),
         its load offset as given; no exhaust (t = 0), no aero, no traction."""
-        from scipy.optimize import fsolve
-
         k_r, r_r = u[7], u[8]
         uu = np.array(u, dtype=float)
         uu[0] = uu[3] = uu[4] = uu[5] = uu[6] = 0.0
@@ -248,9 +284,9 @@ class Chassis(Component):
         N_f = W * self._G[0] / self._A[0]
         z0 = r_r - (W - N_f) / k_r
         th0 = math.asin(max(-0.5, min(0.5, (p.r_front - N_f / p.k_front - z0 - self._A[1]) / self._A[0])))
-        q, info, ier, msg = fsolve(resid, [z0, th0], full_output=True, xtol=1e-13)
-        if ier != 1 or abs(q[1]) > 0.2:
+        q, msg = _newton2(resid, (z0, th0))
+        if q is None or abs(q[1]) > 0.2:
             from ..errors import SimulationError
-            raise SimulationError(f"{self.name}: no static equilibrium found ({msg.strip()})")
+            raise SimulationError(f"{self.name}: no static equilibrium found ({msg})")
         self._x_A0 = self._A[0] * math.cos(q[1]) - self._A[1] * math.sin(q[1])
         return np.array([0.0, q[0], q[1], 0.0, 0.0, 0.0])

@@ -247,8 +247,9 @@ def test_fmpy_simulate_alone_from_defaults(fmu_dir, name):
 
 
 def test_fmu_runs_without_topfuel_installed(fmu_dir, tmp_path):
-    """A host with numpy, scipy and fmpy but no topfuel: each FMU uses its own
-    bundled copy (fmpy.simulate_fmu deletes each unzip folder after the run)."""
+    """A host with numpy and fmpy but no topfuel: each FMU uses its own
+    bundled copy (fmpy.simulate_fmu deletes each unzip folder after the run),
+    and numpy is the only third-party package the FMUs import (no scipy)."""
     paths = [p for p in site.getsitepackages() if os.path.isdir(p)]
     code = textwrap.dedent(f"""
         import sys
@@ -263,6 +264,7 @@ def test_fmu_runs_without_topfuel_installed(fmu_dir, tmp_path):
             r = simulate_fmu({str(fmu_dir)!r} + "/" + name + ".fmu", stop_time=0.05)
             assert len(r) > 5, name
         assert "topfuel" not in sys.modules
+        assert "scipy" not in sys.modules, "an FMU imported scipy"
         print("ok")
         sys.stdout.flush()
         import os; os._exit(0)
