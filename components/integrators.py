@@ -105,6 +105,14 @@ def sdirk2(f, t: float, h: float, x: np.ndarray, n: int = 1) -> np.ndarray:
     return x
 
 
+def ramp(u0, rates, t0: float):
+    """First-order hold of the inputs over a step from ``t0``:
+    u(t) = u0 + rates (t - t0), as a list of floats (the components' physics
+    works in Python floats; the same IEEE operations as the numpy form)."""
+    pairs = list(zip([float(a) for a in u0], [float(b) for b in rates]))
+    return lambda t: [a + b * (t - t0) for a, b in pairs]
+
+
 def advance(component, t: float, h: float, x: np.ndarray, u, substeps: int | None = None) -> np.ndarray:
     """Integrate ``component`` from t to t+h.
 

@@ -215,9 +215,9 @@ class SlaveCore:
         u = self._u
         try:
             if self._foh and self._rate.any():
-                u0, r = u.copy(), self._rate.copy()
-                x = integrators.advance(comp, t, h, self._x, lambda tt: u0 + r * (tt - t))
-                u_end = u0 + r * h
+                ramp = integrators.ramp(u, self._rate, t)
+                x = integrators.advance(comp, t, h, self._x, ramp)
+                u_end = np.array(ramp(t + h))
             else:
                 self._foh = False
                 x = integrators.advance(comp, t, h, self._x, u)

@@ -70,7 +70,7 @@ class ComponentUnit:
     def __init__(self, name, component):
         from ..components import integrators
 
-        self.name, self.comp, self._adv = name, component, integrators.advance
+        self.name, self.comp, self._adv, self._ramp = name, component, integrators.advance, integrators.ramp
         self.inputs = [v.name for v in component.INPUTS]
         self.outputs = [v.name for v in component.OUTPUTS]
         self._u = component.default_inputs()
@@ -92,9 +92,9 @@ class ComponentUnit:
     def do_step(self, t, h):
         c, u = self.comp, self._u
         if self._r.any():
-            u0, r = u.copy(), self._r.copy()
-            x = self._adv(c, t, h, self._x, lambda tt: u0 + r * (tt - t))
-            u[:] = u0 + r * h
+            ramp = self._ramp(u, self._r, t)
+            x = self._adv(c, t, h, self._x, ramp)
+            u[:] = ramp(t + h)
         else:
             x = self._adv(c, t, h, self._x, u)
         self._x, _ = c.update_mode(t + h, x, u)
