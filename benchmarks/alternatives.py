@@ -2,7 +2,7 @@
 
 Runs the shipped 2004 race by FMI co-simulation (``topfuel.orchestrator.run.simulate``,
 default master options: Gauss-Seidel, first-order hold, 10 ms step, 1 ms launch
-step for 0.3 s) once with the baseline FMUs and once per alternative
+steps at launch) once with the baseline FMUs and once per alternative
 (``use={"RearTire": "transient"}`` etc., each with its own parameter set), and prints
 
 * the time slip (60/330/660/1000/1320 ft, 660 ft and finish traps, peak engine hp,
@@ -22,6 +22,7 @@ Usage: python benchmarks/alternatives.py
 import numpy as np
 
 from topfuel.components import REGISTRY
+from topfuel.orchestrator.master import MasterOptions
 from topfuel.orchestrator.run import simulate
 from topfuel.race import STAGE_FT, crossing_time
 from topfuel.reference import simulate_reference
@@ -69,7 +70,7 @@ def main():
             runs[f"{iface}={impl}"] = simulate(use={iface: impl})
     base = runs["baseline"]
     heads = [f"{k} ft" for k in MARKS] + ["660 mph", "1320 mph", "peak hp"]
-    print("2004 race, FMI co-simulation, topfuel run defaults (gauss-seidel, hold 1, 10 ms, launch 1 ms for 0.3 s)")
+    print(f"2004 race, FMI co-simulation, topfuel run defaults ({MasterOptions().describe()})")
     print(f"{'implementation':<24}" + "".join(f"{h:>10}" for h in heads) + f"{'tire spin':>10}")
     for name, r in runs.items():
         ts = r.timeslip

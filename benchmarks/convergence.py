@@ -3,8 +3,8 @@
 For each algorithm (Gauss-Seidel, Jacobi) and input hold order (0, 1) it runs
 the shipped race at the macro steps 0.1 ... 20 ms, with the same step from
 the start (uniform: the step alone is studied), and, for steps above the
-launch step (1 ms), once more with that launch step for the first 0.3 s
-(multirate, as `topfuel run` does).  It prints the elapsed-time, 60-ft and
+launch step (1 ms), once more with `topfuel run`'s launch schedule (0.1 ms
+to 5 ms, then 1 ms to 0.1 s: multirate).  It prints the elapsed-time, 60-ft and
 trap-speed errors against ``topfuel reference`` (LSODA, rtol 1e-8), marking
 runs that fall into tire spin or do not finish.  A last row gives
 `topfuel run`'s defaults (10 ms, 1 ms launch step).

@@ -5,7 +5,7 @@ Prints one table:
 - the reference (monolithic LSODA, rtol 1e-8, with the .ssp's parameter sets):
   elapsed time and wall time;
 - `topfuel run` with its defaults (Gauss-Seidel chassis first, first-order
-  hold, 10 ms with a 1 ms launch step for 0.3 s);
+  hold, 10 ms with finer steps at launch: MasterOptions().describe());
 - the peer (libcosim: Jacobi, zero-order hold, fixed step) over a scan of
   steps, spinning runs marked; its best stable step (the largest step that
   does not spin) and our default step (10 ms) are flagged;
@@ -85,7 +85,7 @@ def main():
     d = MasterOptions()
     ours = best(lambda: simulate(ssp, MasterOptions()), a.repeat)
     row("topfuel run (defaults)", f"{d.step * 1e3:g}", ours, ref,
-        f"gauss-seidel, hold {d.hold}, launch {d.launch_step * 1e3:g} ms for {d.launch_duration:g} s")
+        d.describe())
     peer = {}
     for h in steps:
         peer[h] = best(lambda: simulate_peer(ssp, step=h * 1e-3), a.repeat)

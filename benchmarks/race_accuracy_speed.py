@@ -32,8 +32,7 @@ def main():
     simulate(options=opt)                       # warm the FMU cache and imports
     fmi = min((simulate(options=opt) for _ in range(a.repeat)), key=lambda r: r.wall_time)
     inp = min((simulate(options=opt, in_process=True) for _ in range(a.repeat)), key=lambda r: r.wall_time)
-    print(f"co-simulation: gauss-seidel, hold 1, step {a.step * 1e3:g} ms, launch {opt.launch_step * 1e3:g} ms "
-          f"for {opt.launch_duration:g} s")
+    print(f"co-simulation: {opt.describe()}")
     print(f"{'mark':>6} {'Table 7.1':>10} {'reference':>10} {'co-sim':>10} {'co-sim-ref':>11} {'ref-Table':>10}")
     for k in MARKS:
         rec = race.mark_times[float(k)]

@@ -32,6 +32,10 @@ def add_arguments(p):
     p.add_argument("--hold", type=int, choices=(0, 1), default=d.hold, help="input hold order (default 1)")
     p.add_argument("--launch-step", type=float, default=d.launch_step, help=f"macro step during launch [s] (default {d.launch_step})")
     p.add_argument("--launch-duration", type=float, default=d.launch_duration, help=f"launch phase [s] (default {d.launch_duration})")
+    p.add_argument("--start-step", type=float, default=d.start_step,
+                   help=f"macro step of the launch phase's first part [s] (default {d.start_step})")
+    p.add_argument("--start-duration", type=float, default=d.start_duration,
+                   help=f"duration of that first part [s] (default {d.start_duration}; 0: none)")
     p.add_argument("--no-refresh", dest="refresh", action="store_false",
                    help="do not refresh direct-feedthrough outputs after each step (plain Jacobi/Gauss-Seidel, as libcosim)")
     p.add_argument("--param", action="append", default=[], metavar="Component.name=value", help="override a parameter (repeatable)")
@@ -52,7 +56,8 @@ def run(args) -> int:
     from .run import simulate
 
     opt = MasterOptions(step=args.step, algorithm=args.algorithm, hold=args.hold, launch_step=args.launch_step,
-                        launch_duration=args.launch_duration, stop_time=args.stop_time,
+                        launch_duration=args.launch_duration, start_step=args.start_step,
+                        start_duration=args.start_duration, stop_time=args.stop_time,
                         refresh=args.refresh)
     res = simulate(args.ssp, opt, params=parse_param_overrides(args.param), fmu_overrides=_pairs(args.fmu, "--fmu"),
                    use=_pairs(args.use, "--use"), track_length=args.track_length, out_dir=args.out,
@@ -62,8 +67,7 @@ def run(args) -> int:
         print(json.dumps(res.timeslip.to_json()))
     else:
         kind = "in-process" if args.in_process else "FMI co-simulation"
-        print(f"{kind}: {opt.algorithm}, hold {opt.hold}, step {opt.step * 1e3:g} ms "
-              f"(launch {opt.launch_step * 1e3:g} ms for {opt.launch_duration:g} s), {res.wall_time:.2f} s wall")
+        print(f"{kind}: {opt.describe()}, {res.wall_time:.2f} s wall")
         print(res.timeslip.format())
         if args.out:
             print(f"results in {args.out}")

@@ -7,9 +7,9 @@
   from the last two exchanges.  The ramp's slope goes to the unit through its
   ``<input>_rate`` inputs.  A mode change of any unit (a discrete output such
   as the clutch's ``locked`` flag changed) drops to order 0 for one step.
-* Multirate in time: ``launch_step`` during the first ``launch_duration``
-  seconds, then ``step``.  Time is counted in integer steps of each phase,
-  never by summing floats.
+* Multirate in time: ``start_step`` for the first ``start_duration``
+  seconds, ``launch_step`` until ``launch_duration``, then ``step``.  Time is
+  counted in integer steps of each phase, never by summing floats.
 * After every macro step the outputs are refreshed in the unit order with
   the final inputs, so that direct-feedthrough outputs (traction on speed)
   are consistent at the communication point (``refresh=False``: not, as
@@ -37,7 +37,14 @@ class MasterOptions:
     algorithm: str = "gauss-seidel"
     hold: int = 1
     launch_step: float = 0.001
-    launch_duration: float = 0.3
+    launch_duration: float = 0.1
+    #: the launch phase's first part at a finer step still: the drive torque
+    #: jumps to the clutch capacity at t = 0 while the car stands (slip
+    #: regularised at 1 ft/s); measured: with the clutch capacity 10% up or the
+    #: grip 10% down, a 1 ms first step tipped the co-simulation into sustained
+    #: spin that the reference does not have, 0.1 ms for 5 ms did not
+    start_step: float = 0.0001
+    start_duration: float = 0.005
     stop_time: float = 8.0
     order: tuple = DEFAULT_ORDER
     #: refresh the outputs after every macro step (inputs set again, outputs
@@ -51,23 +58,46 @@ class MasterOptions:
             raise InputError(f"--algorithm {self.algorithm!r}: use one of {', '.join(ALGORITHMS)}")
         if self.hold not in (0, 1):
             raise InputError(f"--hold {self.hold}: use 0 or 1")
-        for name in ("step", "launch_step", "stop_time"):
+        for name in ("step", "launch_step", "start_step", "stop_time"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise InputError(f"--{name.replace('_', '-')} {v}: must be a positive number of seconds")
-        if not (math.isfinite(self.launch_duration) and self.launch_duration >= 0):
-            raise InputError(f"--launch-duration {self.launch_duration}: must be >= 0 s")
+        for name in ("launch_duration", "start_duration"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise InputError(f"--{name.replace('_', '-')} {v}: must be >= 0 s")
+
+    def describe(self) -> str:
+        """'gauss-seidel, hold 1, step 10 ms (launch: 0.1 ms to 0.005 s, 1 ms to 0.1 s)'."""
+        phases = ", ".join(f"{h * 1e3:g} ms to {t:g} s" for h, t in self.phases())
+        return (f"{self.algorithm}, hold {self.hold}, step {self.step * 1e3:g} ms"
+                f"{f' (launch: {phases})' if phases else ''}{'' if self.refresh else ', no refresh'}")
+
+    def phases(self) -> list[tuple[float, float]]:
+        """(step, end time) of the phases before the main step: the start phase
+        refines the launch phase, which is active only if its step is below the
+        main step and its duration positive (``launch_step=step`` or
+        ``launch_duration=0``: one step from the start)."""
+        out = []
+        if self.launch_step < self.step and self.launch_duration > 0:
+            if self.start_step < self.launch_step and self.start_duration > 0:
+                out.append((self.start_step, min(self.start_duration, self.launch_duration, self.stop_time)))
+            out.append((self.launch_step, min(self.launch_duration, self.stop_time)))
+        return out
 
 
 def step_times(opt: MasterOptions):
-    """Yield (t, h) of every macro step: integer counts in each phase."""
-    n_launch = int(round(min(opt.launch_duration, opt.stop_time) / opt.launch_step)) if opt.launch_step < opt.step else 0
-    t_switch = n_launch * opt.launch_step
-    for k in range(n_launch):
-        yield k * opt.launch_step, opt.launch_step
-    n_main = int(math.ceil((opt.stop_time - t_switch) / opt.step - 1e-9))
+    """Yield (t, h) of every macro step: integer step counts in each phase
+    (t = phase start + k h, never a running float sum)."""
+    t0 = 0.0
+    for h, t_end in opt.phases():
+        n = int(round((t_end - t0) / h))
+        for k in range(n):
+            yield t0 + k * h, h
+        t0 = t0 + n * h
+    n_main = int(math.ceil((opt.stop_time - t0) / opt.step - 1e-9))
     for k in range(n_main):
-        yield t_switch + k * opt.step, opt.step
+        yield t0 + k * opt.step, opt.step
 
 
 class Master:

@@ -283,6 +283,7 @@ def simulate(ssp=None, options: MasterOptions | None = None, params: dict | None
         res = RunResult(signals, modes.events, slip, _time.perf_counter() - wall0,
                         {"algorithm": options.algorithm, "hold": options.hold, "step": options.step,
                          "launch_step": options.launch_step, "launch_duration": options.launch_duration,
+                         "start_step": options.start_step, "start_duration": options.start_duration,
                          "in_process": in_process, "fmi_version": None if in_process else version})
         if out:
             from ..results import write_results

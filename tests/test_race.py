@@ -124,3 +124,17 @@ def test_cli_run_json_and_exit_codes(tmp_path):
     bad = _cli("run", "--param", "RearTire.damping=nan")
     assert bad.returncode != 0 and "Traceback" not in bad.stderr and "damping" in bad.stderr
     assert len(bad.stderr.strip().splitlines()) <= 3
+
+
+@pytest.mark.parametrize("params", [{"EngineClutch": {"clutch_base": 4005.0}}, {"RearTire": {"traction_scale": 1.24}}],
+                         ids=["clutch+10%", "grip-10%"])
+def test_cosimulation_follows_the_reference_near_the_traction_limit(params):
+    """A setup 10% closer to the traction limit (the reference's launch slip
+    reaches 0.099 / 0.126, the peak is at 0.10): the default master's finer
+    first steps keep the co-simulation on the reference, where a 1 ms first
+    step fell into sustained spin (+0.37 / +0.57 s, measured)."""
+    ref = simulate_reference(params=params, rtol=1e-6, atol=1e-7)
+    co = simulate(params=params, in_process=True)
+    assert not ref.timeslip.tire_spin and not co.timeslip.tire_spin
+    for k in ("60", "330", "660", "1000", "1320"):
+        assert co.timeslip.times_s[k] == pytest.approx(ref.timeslip.times_s[k], abs=1e-3), k
