@@ -70,7 +70,13 @@ def main(argv=None):
                     help="launch step [ms] of the multirate series (0: uniform steps only)")
     ap.add_argument("--csv", default=str(ROOT / "benchmarks" / "results" / "convergence.csv"))
     ap.add_argument("--plot", default=str(ROOT / "docs" / "convergence.png"))
+    ap.add_argument("--replot", action="store_true", help="only redraw the plot from the --csv table")
     a = ap.parse_args(argv)
+    if a.replot:
+        rows = read_rows(Path(a.csv))
+        plot(rows, None, Path(a.plot), "FMI", a.launch_step)
+        print(f"plot: {a.plot}")
+        return
 
     t0 = time.perf_counter()
     ref = simulate_reference(rtol=1e-8, atol=1e-9)
@@ -133,12 +139,30 @@ def main(argv=None):
     print(f"plot: {a.plot}  ({time.perf_counter() - t0:.0f} s in all)")
 
 
+def read_rows(path: Path):
+    """The table written by a run, with numbers and flags parsed back."""
+    rows = []
+    with open(path, newline="") as f:
+        for r in csv.DictReader(f):
+            out = {}
+            for k, v in r.items():
+                if k in ("tire_spin", "finished"):
+                    out[k] = v == "True"
+                elif k in ("algorithm", "failed"):
+                    out[k] = v
+                else:
+                    out[k] = float(v) if v not in ("", "None") else None
+            out["hold"] = int(out["hold"]) if out["hold"] is not None else None
+            rows.append(out)
+    return rows
+
+
 def plot(rows, ref, path: Path, kind: str, launch: float = 1.0):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.4))
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 5.2))
     styles = {("gauss-seidel", 1): ("C0", "o"), ("gauss-seidel", 0): ("C1", "s"),
               ("jacobi", 1): ("C2", "^"), ("jacobi", 0): ("C3", "v")}
     for (alg, hold), (color, marker) in styles.items():
@@ -155,14 +179,14 @@ def plot(rows, ref, path: Path, kind: str, launch: float = 1.0):
                 xs = [r["step_ms"] for r in pts]
                 ys = [max(abs(r[key]), 1e-6) for r in pts]
                 ax.plot(xs, ys, color=color, marker=marker, ls="--" if multirate else "-",
-                        label=f"{alg}, hold {hold}" + (f", {launch:g} ms launch step" if multirate else ""))
+                        label=f"{alg}, hold {hold}" + (", launch schedule" if multirate else ""))
                 spun = [(x, y) for x, y, r in zip(xs, ys, pts) if r["tire_spin"]]
                 if spun:
                     ax.scatter(*zip(*spun), s=140, facecolors="none", edgecolors="k", zorder=5)
     d = [r for r in rows if r["algorithm"] == "defaults" and r.get("et_error_ms") is not None]
     if d:
         ax1.scatter([d[0]["step_ms"]], [max(abs(d[0]["et_error_ms"]), 1e-6)], marker="*", s=200, color="k",
-                    zorder=6, label="defaults (1 ms launch step)")
+                    zorder=6, label="topfuel run defaults")
         ax2.scatter([d[0]["step_ms"]], [max(abs(d[0]["trap_1320_error_mph"]), 1e-6)], marker="*", s=200,
                     color="k", zorder=6)
     ax1.axhline(1.0, color="grey", ls="--", lw=0.8)
@@ -173,10 +197,12 @@ def plot(rows, ref, path: Path, kind: str, launch: float = 1.0):
         ax.set_xlabel("macro step [ms]")
         ax.set_ylabel(lab)
         ax.grid(True, which="both", alpha=0.3)
-    ax1.legend(fontsize=7)
-    fig.suptitle(f"co-simulation ({kind}) vs monolithic reference (ET {ref.timeslip.elapsed_time:.4f} s); "
+    handles, labels = ax1.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=5, fontsize=7, frameon=False)
+    et = f" (ET {ref.timeslip.elapsed_time:.4f} s)" if ref is not None else ""
+    fig.suptitle(f"co-simulation ({kind}) vs monolithic reference{et}; "
                  f"circled: sustained tire spin; grey: acceptance (1 ms, 0.1 mph)", fontsize=9)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.1, 1, 1))
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     plt.close(fig)
