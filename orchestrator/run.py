@@ -148,6 +148,29 @@ def check_interfaces(spec: SystemSpec, fmus: dict[str, Path], fmi_versions: dict
         raise InputError(head + ":\n  " + "\n  ".join(problems))
 
 
+def race_observers(track_length: float = 1320.0, out: Path | None = None):
+    """(Recorder, Crossings, ModeEvents) of a race: every output recorded
+    (streamed to ``out/results.csv`` when ``out``), the stage beam, timing
+    marks and finish line crossed, the mode events logged.  Shared by every
+    execution loop (this master, the peer engine, the call-sequence replay)."""
+    marks = [STAGE_FT] + [STAGE_FT + d for d in timing_points(track_length)]
+    return (Recorder(out / "results.csv" if out else None), Crossings(marks, STAGE_FT + track_length), ModeEvents())
+
+
+def race_result(observers, track_length: float, failure, wall0: float, meta: dict, out: Path | None = None,
+                title: str = "") -> RunResult:
+    """The RunResult (signals, events, time slip with ``failure`` as a problem)
+    from ``race_observers``; with ``out`` also the result files and plots."""
+    rec, cross, modes = observers
+    signals = rec.signals()
+    slip = build_timeslip(cross.times, track_length, signals, [str(failure)] if failure else [])
+    res = RunResult(signals, modes.events, slip, _time.perf_counter() - wall0, meta)
+    if out:
+        from ..results import write_results
+        write_results(res, out, title=title, csv_name=None)
+    return res
+
+
 @contextlib.contextmanager
 def _interrupt_requests(stop: StopRequest):
     """While running, the first Ctrl-C (SIGINT) asks the loop to stop at the
@@ -259,10 +282,8 @@ def simulate(ssp=None, options: MasterOptions | None = None, params: dict | None
                 units[n] = fmu_unit(n, fmus[n], p, logger=logger)
         master = Master(units, spec.connections, options)
         master.initialize(0.0)
-        marks = [STAGE_FT] + [STAGE_FT + d for d in timing_points(track_length)]
-        rec = Recorder(out / "results.csv" if out else None)
-        cross = Crossings(marks, STAGE_FT + track_length)
-        modes = ModeEvents()
+        race = race_observers(track_length, out)
+        rec, cross, modes = race
         stop = StopRequest()
         observers = [rec, cross, modes, stop] + ([Progress()] if progress else [])
         failure = None
@@ -277,17 +298,12 @@ def simulate(ssp=None, options: MasterOptions | None = None, params: dict | None
             t_last = rec.rows[-1][0] if rec.rows else 0.0
             failure = SimulationError(f"interrupted (Ctrl-C) at t = {t_last:.4f} s; results up to then are kept")
             failure.exit_code = 130
-        signals = rec.signals()
-        problems = [str(failure)] if failure else []
-        slip = build_timeslip(cross.times, track_length, signals, problems)
-        res = RunResult(signals, modes.events, slip, _time.perf_counter() - wall0,
-                        {"algorithm": options.algorithm, "hold": options.hold, "step": options.step,
-                         "launch_step": options.launch_step, "launch_duration": options.launch_duration,
-                         "start_step": options.start_step, "start_duration": options.start_duration,
-                         "in_process": in_process, "fmi_version": None if in_process else version})
-        if out:
-            from ..results import write_results
-            write_results(res, out, title=f"co-simulation ({options.algorithm}, hold {options.hold})", csv_name=None)
+        res = race_result(race, track_length, failure, wall0,
+                          {"algorithm": options.algorithm, "hold": options.hold, "step": options.step,
+                           "launch_step": options.launch_step, "launch_duration": options.launch_duration,
+                           "start_step": options.start_step, "start_duration": options.start_duration,
+                           "in_process": in_process, "fmi_version": None if in_process else version},
+                          out, title=f"co-simulation ({options.algorithm}, hold {options.hold})")
         if failure:
             failure.result = res
             raise failure

@@ -10,8 +10,8 @@ outputs of the last communication point; the ``*_rate`` inputs stay
 unconnected, so at 0).  This module only watches: after every step it reads
 every output of every FMU through a libcosim last-value observer, feeds the
 rows to the same observers the topfuel master uses (``Recorder``,
-``Crossings``, ``ModeEvents``) and builds the time slip with
-``topfuel.race.build_timeslip``.  No physics and no stepping here.
+``Crossings``, ``ModeEvents``: ``orchestrator.run.race_observers``) and builds the time slip with
+``orchestrator.run.race_result``.  No physics and no stepping here.
 
 Without ``--ssp`` the .ssp is packaged from the FMUs of this source tree
 (the FMU cache of ``topfuel run``) exactly as ``topfuel build`` does.
@@ -26,7 +26,6 @@ import time as _time
 from pathlib import Path
 
 from .errors import InputError, SimulationError
-from .race import STAGE_FT, build_timeslip, timing_points
 from .reference import RunResult
 
 NS = 1_000_000_000          # libcosim time unit: integer nanoseconds
@@ -123,7 +122,7 @@ def simulate_peer(ssp=None, step: float = 0.001, stop_time: float = 8.0, track_l
     except ImportError:
         raise InputError("the peer engine needs libcosimpy: pip install libcosimpy "
                          "(it is in the 'test' extra: pip install -e '.[test]')") from None
-    from .orchestrator.observers import Crossings, ModeEvents, Recorder
+    from .orchestrator.run import race_observers, race_result
 
     step_ns = int(round(step * NS))
     if not (step > 0 and abs(step_ns - step * NS) < 1e-3):
@@ -149,11 +148,8 @@ def simulate_peer(ssp=None, step: float = 0.001, stop_time: float = 8.0, track_l
     out = Path(out_dir) if out_dir else None
     if out:
         out.mkdir(parents=True, exist_ok=True)
-    marks = [STAGE_FT] + [STAGE_FT + d for d in timing_points(track_length)]
-    rec = Recorder(out / "results.csv" if out else None)
-    cross = Crossings(marks, STAGE_FT + track_length)
-    modes = ModeEvents()
-    observers = [rec, cross, modes]
+    race = race_observers(track_length, out)
+    observers = list(race)
     for ob in observers:
         ob.start(view)
     n_steps = int(round(stop_time / step))
@@ -180,14 +176,10 @@ def simulate_peer(ssp=None, step: float = 0.001, stop_time: float = 8.0, track_l
     finally:
         for ob in observers:
             ob.finish(t, view)
-    signals = rec.signals()
-    slip = build_timeslip(cross.times, track_length, signals, [str(failure)] if failure else [])
-    res = RunResult(signals, modes.events, slip, _time.perf_counter() - wall0,
-                    {"engine": "libcosim (libcosimpy)", "algorithm": "jacobi", "hold": 0, "step": step,
-                     "ssp": str(ssp)})
-    if out:
-        from .results import write_results
-        write_results(res, out, title=f"libcosim, Jacobi, zero-order hold, step {step * 1e3:g} ms", csv_name=None)
+    res = race_result(race, track_length, failure, wall0,
+                      {"engine": "libcosim (libcosimpy)", "algorithm": "jacobi", "hold": 0, "step": step,
+                       "ssp": str(ssp)},
+                      out, title=f"libcosim, Jacobi, zero-order hold, step {step * 1e3:g} ms")
     if failure:
         failure.result = res
         raise failure
@@ -264,8 +256,7 @@ def simulate_sequence(ssp=None, step: float = 0.001, stop_time: float = 8.0, tra
     they differ (see above).  ``init="topfuel", refresh=True,
     libcosim_time=False`` is ``topfuel run --algorithm jacobi --hold 0``."""
     from .orchestrator.master import MasterOptions
-    from .orchestrator.observers import Crossings, ModeEvents, Recorder
-    from .orchestrator.run import check_interfaces
+    from .orchestrator.run import check_interfaces, race_observers, race_result
     from .orchestrator.ssp import load_system
     from .orchestrator.units import FMUUnit
 
@@ -283,9 +274,8 @@ def simulate_sequence(ssp=None, step: float = 0.001, stop_time: float = 8.0, tra
         m = _sequence_master_class()(units, spec.connections, opt)
         m.init_mode, m.refresh = init, refresh
         m.initialize(0.0)
-        marks = [STAGE_FT] + [STAGE_FT + d for d in timing_points(track_length)]
-        rec, cross, modes = Recorder(), Crossings(marks, STAGE_FT + track_length), ModeEvents()
-        observers = [rec, cross, modes]
+        race = race_observers(track_length)
+        observers = list(race)
         for ob in observers:
             ob.start(m)
             ob.observe(0.0, m)
@@ -306,11 +296,9 @@ def simulate_sequence(ssp=None, step: float = 0.001, stop_time: float = 8.0, tra
             failure = exc
         for ob in observers:
             ob.finish(t1, m)
-        signals = rec.signals()
-        slip = build_timeslip(cross.times, track_length, signals, [str(failure)] if failure else [])
-        return RunResult(signals, modes.events, slip, _time.perf_counter() - wall0,
-                         {"engine": "topfuel units, libcosim call sequence", "init": init, "refresh": refresh,
-                          "libcosim_time": libcosim_time, "step": step})
+        return race_result(race, track_length, failure, wall0,
+                           {"engine": "topfuel units, libcosim call sequence", "init": init, "refresh": refresh,
+                            "libcosim_time": libcosim_time, "step": step})
     finally:
         for u in units.values():
             u.terminate()
