@@ -184,35 +184,41 @@ def build_fmu(out_dir, interface: str, implementation: str = "baseline", *,
     ``component_class`` (with ``extra_files``, modules bundled next to the
     main script) builds an FMU of a class outside the registry (tests)."""
     fmi_version = check_fmi_version(fmi_version)
-    if fmi_version == 3:
-        return _build_fmu3(out_dir, interface, implementation, component_class, extra_files)
-    FmuBuilder = installed_builder("pythonfmu")
-
+    FmuBuilder = installed_builder("pythonfmu" if fmi_version == 2 else "pythonfmu3")
     cls = component_class or _components.component_class(interface, implementation)
     name = fmu_name(interface, implementation)
-    mod = module_name(name)
+    mod, pkg_name = module_name(name, fmi_version), package_name(name, fmi_version)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix="topfuel_fmu_") as tmp:
+    with tempfile.TemporaryDirectory(prefix=f"topfuel_fmu{'' if fmi_version == 2 else 3}_") as tmp:
         tmp = Path(tmp)
         script = tmp / f"{mod}.py"
-        script.write_text(Template(TEMPLATE.read_text()).substitute(
+        template = TEMPLATE if fmi_version == 2 else TEMPLATE3
+        script.write_text(Template(template.read_text()).substitute(
             fmu_name=name, interface=interface, implementation=implementation,
-            class_path=f"{cls.__module__}:{cls.__name__}", pkg=package_name(name),
-            module=_bundled_module(cls.__module__, package_name(name)), class_name=cls.__name__))
-        pkg = _bundle(tmp, package_name(name))
+            class_path=f"{cls.__module__}:{cls.__name__}", pkg=pkg_name,
+            module=_bundled_module(cls.__module__, pkg_name), class_name=cls.__name__))
+        pkg = _bundle(tmp, pkg_name, fmi_version)
+        project_files = [pkg, *map(Path, extra_files)]
         saved_path = list(sys.path)
         try:
-            fmu = FmuBuilder.build_FMU(script, dest=out_dir / f"{name}.fmu",
-                                       project_files=[pkg, *map(Path, extra_files)])
+            if fmi_version == 2:
+                fmu = FmuBuilder.build_FMU(script, dest=out_dir / f"{name}.fmu", project_files=project_files)
+            else:
+                # pythonfmu3 0.3.4 writes canHandleVariableCommunicationStepSize="false" unless told
+                fmu = FmuBuilder.build_FMU(script, dest=out_dir, project_files=project_files,
+                                           canHandleVariableCommunicationStepSize=True)
         finally:
             sys.path[:] = saved_path
             for m in [m for m in sys.modules if m == mod or m.split(".")[0] == pkg.name]:
                 del sys.modules[m]
     fmu = Path(fmu)
-    with zipfile.ZipFile(fmu) as zf:
-        md = zf.read("modelDescription.xml")
-    _rewrite_zip(fmu, "modelDescription.xml", _fix_model_description(md, cls))
+    if fmi_version == 2:
+        # pythonfmu 0.7.0 cannot declare units, min/max or dependencies: add them to the
+        # modelDescription (pythonfmu3's slave declares them itself, see slave3.py)
+        with zipfile.ZipFile(fmu) as zf:
+            md = zf.read("modelDescription.xml")
+        _rewrite_zip(fmu, "modelDescription.xml", _fix_model_description(md, cls))
     return fmu
 
 
@@ -232,36 +238,6 @@ def installed_builder(dist: str = "pythonfmu"):
     if Path(builder.__file__).resolve().parent != installed:
         builder.HERE = installed
     return builder.FmuBuilder
-
-
-def _build_fmu3(out_dir, interface, implementation, component_class, extra_files) -> Path:
-    """FMI 3.0 twin of :func:`build_fmu` (pythonfmu3; the slave declares units,
-    min/max and ModelStructure itself, so the archive is not rewritten)."""
-    FmuBuilder = installed_builder("pythonfmu3")
-
-    cls = component_class or _components.component_class(interface, implementation)
-    name = fmu_name(interface, implementation)
-    mod, pkg_name = module_name(name, 3), package_name(name, 3)
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix="topfuel_fmu3_") as tmp:
-        tmp = Path(tmp)
-        script = tmp / f"{mod}.py"
-        script.write_text(Template(TEMPLATE3.read_text()).substitute(
-            fmu_name=name, interface=interface, implementation=implementation,
-            class_path=f"{cls.__module__}:{cls.__name__}", pkg=pkg_name,
-            module=_bundled_module(cls.__module__, pkg_name), class_name=cls.__name__))
-        pkg = _bundle(tmp, pkg_name, 3)
-        saved_path = list(sys.path)
-        try:
-            # pythonfmu3 0.3.4 writes canHandleVariableCommunicationStepSize="false" unless told
-            fmu = FmuBuilder.build_FMU(script, dest=out_dir, project_files=[pkg, *map(Path, extra_files)],
-                                       canHandleVariableCommunicationStepSize=True)
-        finally:
-            sys.path[:] = saved_path
-            for m in [m for m in sys.modules if m == mod or m.split(".")[0] == pkg.name]:
-                del sys.modules[m]
-    return Path(fmu)
 
 
 def build_fmus(out_dir, components=None, fmi_version: int = 2) -> list[Path]:
