@@ -109,8 +109,15 @@ def ramp(u0, rates, t0: float):
     """First-order hold of the inputs over a step from ``t0``:
     u(t) = u0 + rates (t - t0), as a list of floats (the components' physics
     works in Python floats; the same IEEE operations as the numpy form)."""
-    pairs = list(zip([float(a) for a in u0], [float(b) for b in rates]))
+    u0 = u0.tolist() if isinstance(u0, np.ndarray) else [float(a) for a in u0]
+    rates = rates.tolist() if isinstance(rates, np.ndarray) else [float(b) for b in rates]
+    pairs = list(zip(u0, rates))
     return lambda t: [a + b * (t - t0) for a, b in pairs]
+
+
+def all_finite(x) -> bool:
+    """Every entry of a (small) state vector finite (cheaper than np.isfinite here)."""
+    return all(map(math.isfinite, x.tolist() if isinstance(x, np.ndarray) else x))
 
 
 def advance(component, t: float, h: float, x: np.ndarray, u, substeps: int | None = None) -> np.ndarray:

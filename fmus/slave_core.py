@@ -214,7 +214,7 @@ class SlaveCore:
         t, h = current_time, step_size
         u = self._u
         try:
-            if self._foh and self._rate.any():
+            if self._foh and any(self._rate.tolist()):
                 ramp = integrators.ramp(u, self._rate, t)
                 x = integrators.advance(comp, t, h, self._x, ramp)
                 u_end = np.array(ramp(t + h))
@@ -223,7 +223,7 @@ class SlaveCore:
                 x = integrators.advance(comp, t, h, self._x, u)
                 u_end = u
             x, changed = comp.update_mode(t + h, x, u_end)
-            if not math.isfinite(float(np.sum(x))):
+            if not integrators.all_finite(x):
                 self.log(f"{self._cname}: state {self._nonfinite(x)} is not finite at t = {t + h:.9g} s "
                          f"(step from t = {t:.9g} s, h = {h:.6g} s)", self._status.discard)
                 return False

@@ -95,7 +95,7 @@ def check_interfaces(spec: SystemSpec, fmus: dict[str, Path], fmi_versions: dict
     system's connectors and connections (name, causality, variability, type,
     unit) and, for the components in ``fmi_versions``, the FMI version;
     raise one InputError listing every mismatch."""
-    from fmpy import read_model_description
+    from .units import model_description
 
     problems = []
     for name, cs in spec.components.items():
@@ -104,7 +104,7 @@ def check_interfaces(spec: SystemSpec, fmus: dict[str, Path], fmi_versions: dict
             problems.append(f"component {name}: FMU {path} not found (SSD source {cs.source_text!r})")
             continue
         try:
-            md = read_model_description(str(path))
+            md = model_description(path)
         except Exception as exc:
             problems.append(f"component {name}: {path.name}: unreadable modelDescription: {exc}")
             continue
@@ -198,14 +198,13 @@ def _fmu_replacements(spec: SystemSpec, fmu_overrides: dict | None, logger=None)
     parameter bindings; another model is bound to its own parameters/<model>.ssv
     if there is one, else runs on its own start values (said through ``logger``).
     An unreadable or missing FMU is left to ``check_interfaces`` to report."""
-    from fmpy import read_model_description
-
     from .ssp import parameter_set_path, replace_component
+    from .units import model_description
 
     for name, path in (fmu_overrides or {}).items():
         path = Path(path)
         try:
-            model = read_model_description(str(path)).modelName
+            model = model_description(path).modelName
         except Exception:
             spec = replace_component(spec, name, Path(spec.components[name].source_text).stem, source=path)
             continue

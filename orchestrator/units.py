@@ -7,6 +7,7 @@ Both expose ``inputs`` (names, in the order ``set_inputs`` takes them),
 """
 from __future__ import annotations
 
+import functools
 import shutil
 import tempfile
 from pathlib import Path
@@ -17,6 +18,23 @@ from ..errors import InputError, SimulationError
 from ..fmus.archive import safe_extract
 
 RATE_SUFFIX = "_rate"
+
+
+def model_description(fmu_path):
+    """fmpy's ModelDescription of an FMU, parsed once per file version in this
+    process (the interface check, the unit factory and the unit all need it;
+    parsing four modelDescriptions three times cost ~7% of a race)."""
+    import os
+
+    st = os.stat(fmu_path)
+    return _model_description(str(fmu_path), st.st_mtime_ns, st.st_size)
+
+
+@functools.lru_cache(maxsize=64)
+def _model_description(path, mtime_ns, size):
+    from fmpy import read_model_description
+
+    return read_model_description(path)
 
 
 def unpack(fmu_path: Path, name: str, workdir=None) -> tuple[Path, bool]:
@@ -74,7 +92,7 @@ class ComponentUnit:
         self.inputs = [v.name for v in component.INPUTS]
         self.outputs = [v.name for v in component.OUTPUTS]
         self._u = component.default_inputs()
-        self._r = np.zeros_like(self._u)
+        self._r = None                        # input rates of the step (None: zero-order hold)
         self._x = None
         self._t = 0.0
 
@@ -84,14 +102,13 @@ class ComponentUnit:
 
     def set_inputs(self, values, rates=None):
         self._u[:] = values
-        if rates is None:
-            self._r[:] = 0.0
-        else:
-            self._r[:] = rates
+        self._r = list(rates) if rates is not None and any(rates) else None
 
     def do_step(self, t, h):
+        from ..components.integrators import all_finite
+
         c, u = self.comp, self._u
-        if self._r.any():
+        if self._r is not None:
             ramp = self._ramp(u, self._r, t)
             x = self._adv(c, t, h, self._x, ramp)
             u[:] = ramp(t + h)
@@ -99,7 +116,7 @@ class ComponentUnit:
             x = self._adv(c, t, h, self._x, u)
         self._x, _ = c.update_mode(t + h, x, u)
         self._t = t + h
-        if not np.all(np.isfinite(self._x)):
+        if not all_finite(self._x):
             raise SimulationError(f"component {self.name}: state not finite at t = {t + h:.6f} s")
 
     def get_outputs(self):
@@ -122,11 +139,9 @@ class _FMUUnitBase:
     FMI = "2.0"
 
     def __init__(self, name, fmu_path: Path, parameters: dict, logger=None, workdir=None):
-        from fmpy import read_model_description
-
         self.name = name
         self.path = Path(fmu_path)
-        self.md = read_model_description(str(self.path))
+        self.md = model_description(self.path)
         if self.md.fmiVersion[0] != self.FMI[0]:
             raise InputError(f"component {name}: {self.path.name} is an FMI {self.md.fmiVersion} FMU, not FMI {self.FMI}")
         vars_ = {v.name: v for v in self.md.modelVariables}
@@ -305,8 +320,6 @@ class FMU3Unit(_FMUUnitBase):
 
 def fmu_unit(name, fmu_path: Path, parameters: dict, logger=None, workdir=None):
     """An :class:`FMUUnit` or :class:`FMU3Unit`, by the FMU's fmiVersion."""
-    from fmpy import read_model_description
-
-    version = read_model_description(str(fmu_path)).fmiVersion
+    version = model_description(fmu_path).fmiVersion
     cls = FMU3Unit if version.startswith("3.") else FMUUnit
     return cls(name, fmu_path, parameters, logger=logger, workdir=workdir)
