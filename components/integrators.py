@@ -19,6 +19,10 @@ import math
 import numpy as np
 
 GAMMA = 1.0 - 1.0 / math.sqrt(2.0)
+#: Newton tolerance on a stage derivative, relative to (1 + |f|): 1e-8 gave the
+#: same time slip (to 1 us and 1e-4 mph) as 1e-10 with a quarter as many
+#: second Newton iterations (measured, shipped race)
+NEWTON_TOL = 1e-8
 
 
 def rk4(f, t: float, h: float, x: np.ndarray, n: int = 1) -> np.ndarray:
@@ -45,7 +49,7 @@ def _jacobian(f, t, x, fx):
     return J
 
 
-def _stage(f, t, x0, rhs_const, gh, guess, tol=1e-10, maxit=12):
+def _stage(f, t, x0, rhs_const, gh, guess, tol=NEWTON_TOL, maxit=12):
     """Solve k = f(t, x0 + rhs_const + gh*k) for the stage derivative k."""
     k = guess
     for _ in range(maxit):
@@ -60,7 +64,7 @@ def _stage(f, t, x0, rhs_const, gh, guess, tol=1e-10, maxit=12):
     return k
 
 
-def _stage_scalar(f, t, x0, c, gh, k, tol=1e-10, maxit=12):
+def _stage_scalar(f, t, x0, c, gh, k, tol=NEWTON_TOL, maxit=12):
     """Scalar form of :func:`_stage` (one state), in floats: k = f(t, x0 + c + gh*k)."""
     for _ in range(maxit):
         xs = x0 + c + gh * k
