@@ -138,3 +138,23 @@ def test_cosimulation_follows_the_reference_near_the_traction_limit(params):
     assert not ref.timeslip.tire_spin and not co.timeslip.tire_spin
     for k in ("60", "330", "660", "1000", "1320"):
         assert co.timeslip.times_s[k] == pytest.approx(ref.timeslip.times_s[k], abs=1e-3), k
+
+
+def test_step_times_count_integer_steps_in_each_phase():
+    """0.1 ms to 5 ms, 1 ms to 0.1 s, 10 ms to the stop time: every time is the
+    phase start plus an integer number of steps (no drift from summing), the
+    phases join without gap or overlap, and launch_step == step means one
+    step from the start."""
+    from topfuel.orchestrator.master import step_times
+
+    opt = MasterOptions(stop_time=8.0)
+    steps = list(step_times(opt))
+    assert [h for _, h in steps[:50]] == [1e-4] * 50 and steps[50] == (pytest.approx(0.005, abs=1e-15), 1e-3)
+    assert steps[145][1] == 0.01 and steps[145][0] == pytest.approx(0.1, abs=1e-15)
+    assert len(steps) == 50 + 95 + 790
+    for (t0, h0), (t1, _) in zip(steps, steps[1:]):
+        assert t1 == pytest.approx(t0 + h0, abs=1e-12)
+    assert steps[-1][0] + steps[-1][1] == pytest.approx(8.0, abs=1e-12)
+    assert steps[-1][0] == 0.1 + 789 * 0.01                     # counted, not summed
+    uniform = list(step_times(MasterOptions(step=0.002, launch_step=0.002, stop_time=0.01)))
+    assert [h for _, h in uniform] == [0.002] * 5
