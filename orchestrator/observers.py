@@ -112,6 +112,27 @@ class Crossings(Observer):
         return self.finish_distance in self.times
 
 
+class Limit(Observer):
+    """Stops the run at the first communication point where a signal exceeds
+    a limit (e.g. the pitch at which the car has blown over) and keeps that
+    time.  The limit is the caller's: no physics here."""
+
+    def __init__(self, signal, limit: float):
+        self.signal, self.limit = signal, limit
+        self.time = None
+
+    def start(self, master):
+        ui = master.names.index(self.signal[0]) if self.signal[0] in master.names else None
+        self._slot = None
+        if ui is not None and self.signal[1] in master.units[ui].outputs:
+            self._slot = (ui, master.units[ui].outputs.index(self.signal[1]))
+
+    def observe(self, t, master):
+        if self._slot is not None and self.time is None and master.y[self._slot[0]][self._slot[1]] > self.limit:
+            self.time = t
+        return self.time is not None
+
+
 class ModeEvents(Observer):
     """Records changes of mode signals (clutch lock/unlock) as events."""
 

@@ -16,10 +16,10 @@ import time as _time
 from pathlib import Path
 
 from ..errors import InputError, SimulationError
-from ..race import STAGE_FT, build_timeslip, timing_points
+from ..race import BLOW_OVER_RAD, STAGE_FT, build_timeslip, timing_points
 from ..reference import RunResult
 from .master import Master, MasterOptions
-from .observers import Crossings, ModeEvents, Progress, Recorder, StopRequest
+from .observers import Crossings, Limit, ModeEvents, Progress, Recorder, StopRequest
 from .ssp import SystemSpec, load_system, use_implementations
 
 
@@ -149,21 +149,26 @@ def check_interfaces(spec: SystemSpec, fmus: dict[str, Path], fmi_versions: dict
 
 
 def race_observers(track_length: float = 1320.0, out: Path | None = None):
-    """(Recorder, Crossings, ModeEvents) of a race: every output recorded
-    (streamed to ``out/results.csv`` when ``out``), the stage beam, timing
-    marks and finish line crossed, the mode events logged.  Shared by every
-    execution loop (this master, the peer engine, the call-sequence replay)."""
+    """(Recorder, Crossings, ModeEvents, Limit) of a race: every output
+    recorded (streamed to ``out/results.csv`` when ``out``), the stage beam,
+    timing marks and finish line crossed, the mode events logged, and the run
+    ended where the car blows over (as the reference ends there).  Shared by
+    every execution loop (this master, the peer engine, the call-sequence replay)."""
     marks = [STAGE_FT] + [STAGE_FT + d for d in timing_points(track_length)]
-    return (Recorder(out / "results.csv" if out else None), Crossings(marks, STAGE_FT + track_length), ModeEvents())
+    return (Recorder(out / "results.csv" if out else None), Crossings(marks, STAGE_FT + track_length), ModeEvents(),
+            Limit(("Chassis", "pitch"), BLOW_OVER_RAD))
 
 
 def race_result(observers, track_length: float, failure, wall0: float, meta: dict, out: Path | None = None,
                 title: str = "") -> RunResult:
     """The RunResult (signals, events, time slip with ``failure`` as a problem)
     from ``race_observers``; with ``out`` also the result files and plots."""
-    rec, cross, modes = observers
+    rec, cross, modes, blow = observers
     signals = rec.signals()
-    slip = build_timeslip(cross.times, track_length, signals, [str(failure)] if failure else [])
+    problems = [str(failure)] if failure else []
+    if blow.time is not None:
+        problems.append(f"the car blew over at t = {blow.time:.3f} s")
+    slip = build_timeslip(cross.times, track_length, signals, problems)
     res = RunResult(signals, modes.events, slip, _time.perf_counter() - wall0, meta)
     if out:
         from ..results import write_results
@@ -282,9 +287,9 @@ def simulate(ssp=None, options: MasterOptions | None = None, params: dict | None
         master = Master(units, spec.connections, options)
         master.initialize(0.0)
         race = race_observers(track_length, out)
-        rec, cross, modes = race
+        rec = race[0]
         stop = StopRequest()
-        observers = [rec, cross, modes, stop] + ([Progress()] if progress else [])
+        observers = [*race, stop] + ([Progress()] if progress else [])
         failure = None
         with _interrupt_requests(stop):
             try:

@@ -158,3 +158,19 @@ def test_step_times_count_integer_steps_in_each_phase():
     assert steps[-1][0] == 0.1 + 789 * 0.01                     # counted, not summed
     uniform = list(step_times(MasterOptions(step=0.002, launch_step=0.002, stop_time=0.01)))
     assert [h for _, h in uniform] == [0.002] * 5
+
+
+def test_blow_over_ends_the_cosimulation_as_it_ends_the_reference():
+    """Half the front-wing down-force: the car blows over.  Both the reference
+    (an event) and the co-simulation (an observer) stop there and report it;
+    no timing mark after it is taken."""
+    params = {"Aerodynamics": {"front_wing_lift_factor": 0.5}}
+    ref = simulate_reference(params=params, rtol=1e-6, atol=1e-7).timeslip
+    co = simulate(params=params, in_process=True).timeslip
+    for ts in (ref, co):
+        assert any(p.startswith("the car blew over at t = ") for p in ts.problems), ts.problems
+        assert "finish line not reached: the car blew over" in ts.problems
+        assert ts.times_s["1320"] is None and ts.times_s["60"] is not None
+    t_ref = float(next(p for p in ref.problems if p.startswith("the car blew over at")).split("= ")[1].split()[0])
+    t_co = float(next(p for p in co.problems if p.startswith("the car blew over at")).split("= ")[1].split()[0])
+    assert abs(t_co - t_ref) <= 0.011            # within one macro step

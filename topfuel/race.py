@@ -18,6 +18,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 STAGE_FT = 0.833          # thesis 1.1: staged 0.833 ft behind the line
+#: pitch at which the car has blown over: the run ends there (reference and co-simulation)
+BLOW_OVER_RAD = math.radians(30.0)
 TRAP_FT = 66.0            # thesis 1.1: 66-ft speed traps
 MPH = 5280.0 / 3600.0     # ft/s per mph
 HP = 550.0                # ft lbf/s per hp
@@ -133,7 +135,9 @@ def build_timeslip(crossings: dict[float, float | None], track_length: float, si
     if t_stage is None:
         problems.append("the car never left the stage beam")
     elif times[str(int(track_length))] is None:
-        problems.append("finish line not reached within the stop time")
+        ended = [q for q in problems if q.startswith("the car blew over")]
+        problems.append("finish line not reached: the car blew over" if ended
+                        else "finish line not reached within the stop time")
     if signals is not None and len(signals):
         _signal_figures(slip, signals, crossings, t_stage)
     return slip
@@ -162,7 +166,8 @@ def _signal_figures(slip: TimeSlip, s, crossings, t_stage):
             slip.tire_spin = True
             a, b = spin[0]
             slip.problems.append(f"sustained tire spin from t = {a:.3f} s to {b:.3f} s (slip > {SPIN_SLIP:g})")
-    if "Chassis.pitch" in s.dtype.names and np.max(s["Chassis.pitch"]) > math.radians(30.0):
+    if ("Chassis.pitch" in s.dtype.names and np.max(s["Chassis.pitch"]) > BLOW_OVER_RAD
+            and not any(p.startswith("the car blew over") for p in slip.problems)):
         slip.problems.append("the car blew over (pitch above 30 degrees)")
 
 

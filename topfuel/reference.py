@@ -19,12 +19,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import InputError, SimulationError
-from .race import STAGE_FT, TimeSlip, build_timeslip, timing_points
+from .race import BLOW_OVER_RAD, STAGE_FT, TimeSlip, build_timeslip, timing_points
 from .system import ComponentSystem, parse_param_overrides
 from .orchestrator.ssp import load_system
 
 IMPLICIT = ("LSODA", "Radau", "BDF")
-BLOW_OVER_RAD = math.radians(30.0)
 
 
 @dataclass
