@@ -360,11 +360,16 @@ class SlaveCore:
         if not self._real.issuperset(vrs):
             self._bad_type(what, vrs, None)
             return
-        kind, slot, vals, u = self._kind, self._slot, self._vals, self._u
+        kind, slot, vals, u, rate = self._kind, self._slot, self._vals, self._u, self._rate
         for vr, value in zip(vrs, values):
-            if kind[vr] == _INPUT:
+            k = kind[vr]
+            if k == _INPUT:
                 vals[vr] = value
                 u[slot[vr]] = value
+            elif k == _RATE:
+                vals[vr] = value
+                rate[slot[vr]] = value
+                self._foh = True
             else:
                 self._set1(vr, value)
         self._y_valid = False
