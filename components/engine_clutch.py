@@ -31,8 +31,10 @@ HP = 550.0          # ft lbf/s per hp
 
 #: knot times [s] of the fuel/timing schedule (values are parameters fuel_0..)
 FUEL_KNOTS = (0.0, 0.6, 1.2, 1.8, 2.4, 3.2, 4.0)
-_FUEL_DEFAULTS = (0.75, 0.95, 1.15, 1.35, 1.45, 1.30, 1.05)
-_FUEL_SOURCE = "calibrated: topfuel calibrate on thesis Table 7.1 (MODEL_NOTES: rises to ~1.45 by ~2.3 s, then falls)"
+_FUEL_DEFAULTS = (0.716947, 0.684111, 0.745643, 0.974405, 1.15451, 1.059047, 0.785574)
+#: calibrated values (rounded to 6 digits here; the full values are in ssp/parameters/EngineClutch.ssv)
+_CAL_SOURCE = "calibrated: topfuel calibrate on thesis Table 7.1, slip margin 0.1 (ssp/parameters/EngineClutch.ssv)"
+_FUEL_SOURCE = _CAL_SOURCE
 
 
 class EngineClutch(Component):
@@ -59,13 +61,13 @@ class EngineClutch(Component):
           "thesis 7.3 (normalised initial torque 1.00)", min=-0.9, tunable=True),
         P("launch_torque_decay", "s", 1.0, "time over which the launch increment falls linearly to zero",
           "thesis 7.3: reduced to zero during one second", positive=True),
-        P("clutch_base", "lbf.ft", 1600.0, "clutch capacity from the base springs",
-          "calibrated: topfuel calibrate on thesis Table 7.1", min=0.0),
-        P("clutch_lever", "lbf.ft", 2600.0, "centrifugal lever capacity at rated speed once fully released",
-          "calibrated: topfuel calibrate on thesis Table 7.1", min=0.0),
+        P("clutch_base", "lbf.ft", 3641.37, "clutch capacity from the base springs",
+          _CAL_SOURCE, min=0.0),
+        P("clutch_lever", "lbf.ft", 5286.55, "centrifugal lever capacity at rated speed once fully released",
+          _CAL_SOURCE, min=0.0),
         P("lever_release_time", "s", 0.0, "timer start of the lever release", "estimated: levers released at launch", min=0.0),
-        P("lever_ramp_time", "s", 2.2, "duration of the timer ramp of the lever release",
-          "calibrated: topfuel calibrate on thesis Table 7.1", positive=True),
+        P("lever_ramp_time", "s", 3.4984, "duration of the timer ramp of the lever release",
+          _CAL_SOURCE, positive=True),
         P("unlock_margin", "1", 0.02, "hysteresis: unlock when the transmitted torque exceeds capacity by this fraction",
           "estimated: prevents lock/unlock chatter", min=0.0),
     )
