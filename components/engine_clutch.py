@@ -66,7 +66,7 @@ class EngineClutch(Component):
         P("clutch_lever", "lbf.ft", 5286.55, "centrifugal lever capacity at rated speed once fully released",
           _CAL_SOURCE, min=0.0),
         P("lever_release_time", "s", 0.0, "timer start of the lever release", "estimated: levers released at launch", min=0.0),
-        P("lever_ramp_time", "s", 3.4984, "duration of the timer ramp of the lever release",
+        P("lever_ramp_time", "s", 3.498388, "duration of the timer ramp of the lever release",
           _CAL_SOURCE, positive=True),
         P("unlock_margin", "1", 0.02, "hysteresis: unlock when the transmitted torque exceeds capacity by this fraction",
           "estimated: prevents lock/unlock chatter", min=0.0),

@@ -101,7 +101,7 @@ class RearTire(Component):
         P("damping", "lbf.s/ft", 1000.0, "vertical damping of both tires c_rt", "thesis eq. 5.9", min=0.0),
         *(P(f"mu_peak_{v}", "1", pk, f"peak traction ratio at {v} mph", _PEAK_SOURCE, positive=True)
           for v, pk in zip(TRACTION_SPEEDS_MPH, _PEAK_DEFAULTS)),
-        P("traction_scale", "1", 1.378, "multiplier on the peak traction ratios (track grip)",
+        P("traction_scale", "1", 1.378025, "multiplier on the peak traction ratios (track grip)",
           "calibrated: topfuel calibrate on thesis Table 7.1 (ssp/parameters/RearTire.ssv; MODEL_NOTES found ~1.17)",
           positive=True, tunable=True),
         P("load_offset_factor", "1", 1.0 / 3.0, "load offset as a fraction of the half contact length (a = f b)",

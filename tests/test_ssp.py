@@ -59,6 +59,19 @@ def test_committed_ssv_validates_and_matches_declarations(name):
         assert values[v.name][1], f"{name}.{v.name} has no source"
 
 
+@pytest.mark.parametrize("name", SUBSYSTEMS)
+def test_calibrated_declared_defaults_follow_the_shipped_set(name):
+    """A declared default whose source says "calibrated" is the shipped .ssv
+    value (rounded in the declaration): an FMU run on its own start values is
+    the 2004 car, and a recalibration that is not carried into the
+    declarations fails here."""
+    cls = ssp.system_components()[name]
+    values = ssp.read_parameter_set(ssp.SSP_DIR / "parameters" / f"{name}.ssv", cls)
+    calibrated = [v for v in cls.PARAMETERS if v.source.startswith("calibrated")]
+    for v in calibrated:
+        assert v.start == pytest.approx(values[v.name][0], rel=1e-5), v.name
+
+
 def test_committed_connectors_equal_declarations():
     system = ssp.system_components()
     committed = ssp.read_connectors(SSD_PATH)
