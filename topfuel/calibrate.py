@@ -8,6 +8,9 @@ writes every computed value of the shipped parameter set.
 ``topfuel calibrate [RACE] [--write]``: prints progress per solve and the
 fitted figures; ``--write`` stores the values into the ssp/parameters/*.ssv
 files (with their source), which is how the shipped defaults were made.
+The components' declared defaults of the calibrated parameters carry the
+same values (rounded); after a new ``--write`` carry them over too
+(tests/test_ssp.py checks that they agree).
 """
 from __future__ import annotations
 
