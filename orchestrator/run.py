@@ -7,17 +7,15 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
-import os
-import shutil
 import signal
-import tempfile
 import threading
 import time as _time
 from pathlib import Path
 
 from ..errors import InputError, SimulationError
-from ..race import BLOW_OVER_RAD, STAGE_FT, build_timeslip, timing_points
+from ..race import BLOW_OVER_RAD, STAGE_FT, blew_over, build_timeslip, timing_points
 from ..reference import RunResult
+from .cache import COMPLETE, cache_base, prune_cache, publish
 from .master import Master, MasterOptions
 from .observers import Crossings, Limit, ModeEvents, Progress, Recorder, StopRequest
 from .ssp import SystemSpec, load_system, use_implementations
@@ -42,46 +40,12 @@ def fmu_cache(implementations=None, fmi_version: int = 2) -> Path:
     from ..fmus.build import build_fmus, check_fmi_version
 
     fmi_version = check_fmi_version(fmi_version)
-    base = Path(os.environ.get("TOPFUEL_CACHE", Path.home() / ".cache" / "topfuel"))
+    base = cache_base()
     d = base / (f"fmus-{_source_hash()}" if fmi_version == 2 else f"fmus{fmi_version}-{_source_hash()}")
-    if not (d / ".complete").exists():
-        # build beside it and rename into place: concurrent runs never see a half-built cache
-        base.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{d.name}-", dir=base))
-        try:
-            build_fmus(tmp, fmi_version=fmi_version)
-            (tmp / ".complete").write_text("ok\n")
-            try:
-                os.rename(tmp, d)
-            except OSError:
-                if not (d / ".complete").exists():       # a stale, incomplete folder from an old run
-                    shutil.rmtree(d, ignore_errors=True)
-                    os.rename(tmp, d)
-        finally:
-            shutil.rmtree(tmp, ignore_errors=True)
+    if not (d / COMPLETE).exists():
+        publish(d, lambda tmp: build_fmus(tmp, fmi_version=fmi_version))
         prune_cache(base)
     return d
-
-
-def prune_cache(base: Path, keep: int = 4, min_age_s: float = 3600.0) -> None:
-    """Delete cached FMU builds (``fmus*-<hash>``) and unpacked FMUs of older
-    source trees: per kind, all but the ``keep`` newest, and only those not
-    touched for ``min_age_s`` (a concurrent run may still be loading one)."""
-    now = _time.time()
-    groups: dict[str, list[Path]] = {}
-    for d in base.glob("fmus*-*"):
-        if d.is_dir() and not d.name.startswith("."):
-            groups.setdefault(d.name.split("-")[0], []).append(d)
-    unpacked = base / "unpacked"
-    if unpacked.is_dir():
-        for d in unpacked.iterdir():
-            if d.is_dir() and not d.name.startswith("."):
-                groups.setdefault("unpacked/" + d.name.rsplit("-", 1)[0], []).append(d)
-    for dirs in groups.values():
-        dirs.sort(key=lambda d: d.stat().st_mtime, reverse=True)
-        for d in dirs[keep:]:
-            if now - d.stat().st_mtime > min_age_s:
-                shutil.rmtree(d, ignore_errors=True)
 
 
 #: FMI 3.0 variable types as the SSD's (FMI 2.0 / SSP 1.0) connector types
@@ -167,7 +131,7 @@ def race_result(observers, track_length: float, failure, wall0: float, meta: dic
     signals = rec.signals()
     problems = [str(failure)] if failure else []
     if blow.time is not None:
-        problems.append(f"the car blew over at t = {blow.time:.3f} s")
+        problems.append(blew_over(blow.time))
     slip = build_timeslip(cross.times, track_length, signals, problems)
     res = RunResult(signals, modes.events, slip, _time.perf_counter() - wall0, meta)
     if out:

@@ -47,7 +47,8 @@ def unpack(fmu_path: Path, name: str, workdir=None) -> tuple[Path, bool]:
     concurrent runs never load a half-extracted FMU.  If the cache is not
     writable, a temporary folder is used and deleted at terminate."""
     import hashlib
-    import os
+
+    from .cache import cache_base, publish
 
     if workdir is not None:
         d = Path(workdir)
@@ -57,29 +58,13 @@ def unpack(fmu_path: Path, name: str, workdir=None) -> tuple[Path, bool]:
     with open(fmu_path, "rb") as f:
         for chunk in iter(lambda: f.read(1 << 20), b""):
             h.update(chunk)
-    base = Path(os.environ.get("TOPFUEL_CACHE", Path.home() / ".cache" / "topfuel")) / "unpacked"
-    d = base / f"{Path(fmu_path).stem}-{h.hexdigest()[:16]}"
-    if (d / ".complete").exists():
-        return d, False
+    d = cache_base() / "unpacked" / f"{Path(fmu_path).stem}-{h.hexdigest()[:16]}"
     try:
-        base.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{d.name}-", dir=base))
-    except OSError:
+        return publish(d, lambda tmp: safe_extract(fmu_path, tmp)), False
+    except OSError:                            # the cache is not writable: a folder of this run's own
         tmp = Path(tempfile.mkdtemp(prefix=f"topfuel_{name}_"))
         safe_extract(fmu_path, tmp)
         return tmp, True
-    try:
-        safe_extract(fmu_path, tmp)
-        (tmp / ".complete").write_text("ok\n")
-        try:
-            os.rename(tmp, d)
-        except OSError:                        # another run got there first, or a stale folder
-            if not (d / ".complete").exists():
-                shutil.rmtree(d, ignore_errors=True)
-                os.rename(tmp, d)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-    return d, False
 
 
 class ComponentUnit:
@@ -88,7 +73,8 @@ class ComponentUnit:
     def __init__(self, name, component):
         from ..components import integrators
 
-        self.name, self.comp, self._adv, self._ramp = name, component, integrators.advance, integrators.ramp
+        self.name, self.comp = name, component
+        self._adv, self._ramp, self._finite = integrators.advance, integrators.ramp, integrators.all_finite
         self.inputs = [v.name for v in component.INPUTS]
         self.outputs = [v.name for v in component.OUTPUTS]
         self._u = component.default_inputs()
@@ -105,8 +91,6 @@ class ComponentUnit:
         self._r = list(rates) if rates is not None and any(rates) else None
 
     def do_step(self, t, h):
-        from ..components.integrators import all_finite
-
         c, u = self.comp, self._u
         if self._r is not None:
             ramp = self._ramp(u, self._r, t)
@@ -116,7 +100,7 @@ class ComponentUnit:
             x = self._adv(c, t, h, self._x, u)
         self._x, _ = c.update_mode(t + h, x, u)
         self._t = t + h
-        if not all_finite(self._x):
+        if not self._finite(self._x):
             raise SimulationError(f"component {self.name}: state not finite at t = {t + h:.6f} s")
 
     def get_outputs(self):
@@ -134,9 +118,9 @@ class _FMUUnitBase:
     and the per-step calls straight through ctypes with prebuilt arrays
     (one set for inputs and rates, doStep, one get): fmpy's Python wrappers
     cost more than the pythonfmu FMU's own work per call (TOOLCHAIN.md).
-    Subclasses give the version's slave class and C calls."""
+    Subclasses give the version (``FMI``), the slave class and the C calls."""
 
-    FMI = "2.0"
+    FMI: str
 
     def __init__(self, name, fmu_path: Path, parameters: dict, logger=None, workdir=None):
         self.name = name

@@ -118,7 +118,7 @@ def test_build_after_a_run_in_the_same_process_has_binaries(tmp_path):
 
 
 def test_prune_cache_keeps_the_newest_and_recent_builds(tmp_path):
-    from topfuel.orchestrator.run import prune_cache
+    from topfuel.orchestrator.cache import prune_cache
 
     now = time.time()
     for i in range(7):                                      # fmus-0 newest ... fmus-6 oldest

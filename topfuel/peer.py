@@ -39,6 +39,7 @@ def default_ssp() -> Path:
 
     from .fmus.build import build_ssp
     from .fmus.ssp import SSD_NAME, SSP_DIR
+    from .orchestrator.cache import publish
     from .orchestrator.run import fmu_cache
 
     d = fmu_cache()
@@ -47,10 +48,9 @@ def default_ssp() -> Path:
     for f in [SSP_DIR / SSD_NAME] + sorted((SSP_DIR / "parameters").glob("*.ssv")):
         h.update(f.name.encode())
         h.update(f.read_bytes())
-    target = d / f"ssp-{h.hexdigest()[:12]}" / "topfuel.ssp"
-    if not target.exists():
-        build_ssp(target.parent, fmu_paths={p.stem: p for p in d.glob("*.fmu")})
-    return target
+    folder = publish(d / f"ssp-{h.hexdigest()[:12]}",
+                     lambda tmp: build_ssp(tmp, fmu_paths={p.stem: p for p in d.glob("*.fmu")}))
+    return folder / "topfuel.ssp"
 
 
 class _Unit:
