@@ -10,7 +10,6 @@ import time as _time
 import numpy as np
 
 
-
 class Observer:
     def start(self, master):
         pass
@@ -29,14 +28,11 @@ class StopRequest(Observer):
 
     def __init__(self):
         self.requested = False
-        self.time = None
 
     def request(self, *_):
         self.requested = True
 
     def observe(self, t, master) -> bool:
-        if self.requested:
-            self.time = t
         return self.requested
 
 

@@ -19,7 +19,6 @@ import time
 import numpy as np
 from scipy.optimize import least_squares
 
-from .components import component_class
 from .components.engine_clutch import FUEL_KNOTS
 from .components.rear_tire import TRACTION_SPEEDS_MPH
 from .components.traction_inverse import peak_table
@@ -54,11 +53,11 @@ def _free_names():
     return [(c, n) for c, names in FREE.items() for n in names]
 
 
-def traction_peaks(race_name: str = "best-segments", ssd=None) -> dict[str, float]:
+def traction_peaks(race_name: str = "best-segments", ssd=None, system: ComponentSystem | None = None) -> dict[str, float]:
     """mu_peak_<v> values by the quasi-static inverse, with the system's chassis/tire/aero."""
     from .timeslip import fit, load_race
 
-    sysm = ComponentSystem(load_system(ssd))
+    sysm = system or ComponentSystem(load_system(ssd))
     peaks = peak_table(fit(load_race(race_name)), sysm.comp("Chassis"), sysm.comp("RearTire"), sysm.comp("Aerodynamics"))
     return {f"mu_peak_{v}": p for v, p in zip(TRACTION_SPEEDS_MPH, peaks)}
 
@@ -75,16 +74,10 @@ def calibrate(race_name: str = "quickest-2004", ssd=None, rtol: float = 1e-6, ma
     traps = sorted(race.trap_speeds_mph)
     spec = load_system(ssd)
     free = _free_names()
-    x0 = []
-    for comp, name in free:
-        cs = spec.components[comp]
-        cls = component_class(*cs.interface)
-        defaults = {v.name: v.start for v in cls.PARAMETERS}
-        x0.append(cs.parameters.get(name, defaults[name]))
-    x0 = np.clip(np.array(x0, dtype=float), LOWER, UPPER)
-    tire = spec.components["RearTire"]
-    slip_peak = tire.parameters.get("slip_peak", {v.name: v.start for v in component_class(*tire.interface).PARAMETERS}["slip_peak"])
-    peaks = traction_peaks(ssd=ssd)
+    sysm = ComponentSystem(spec)                 # the system's parameter values (.ssv over the declared starts)
+    x0 = np.clip(np.array([getattr(sysm.comp(comp).p, name) for comp, name in free], dtype=float), LOWER, UPPER)
+    slip_peak = sysm.comp("RearTire").p.slip_peak
+    peaks = traction_peaks(system=sysm)
     count = [0]
     best = [np.inf, x0]
     t0 = time.perf_counter()
@@ -123,7 +116,7 @@ def calibrate(race_name: str = "quickest-2004", ssd=None, rtol: float = 1e-6, ma
         if cost < best[0]:
             best[0], best[1] = cost, np.array(xv)
         progress(f"  solve {count[0]:4d}  {time.perf_counter() - t0:7.1f} s  ET {et if et is None else round(et, 4)}  "
-                 f"|r_slip| {np.linalg.norm(r[:len(marks) + len(traps)]):.3f}  max slip/peak {s_max / slip_peak:.3f}"
+                 f"|r_marks| {np.linalg.norm(r[:len(marks) + len(traps)]):.3f}  max slip/peak {s_max / slip_peak:.3f}"
                  f"  min {rpm_min:.0f} rpm"
                  f"  cost {cost:.3f} (best {best[0]:.3f})")
         return np.array(r)

@@ -20,6 +20,12 @@ import numpy as np
 STAGE_FT = 0.833          # thesis 1.1: staged 0.833 ft behind the line
 #: pitch at which the car has blown over: the run ends there (reference and co-simulation)
 BLOW_OVER_RAD = math.radians(30.0)
+BLEW_OVER = "the car blew over"
+
+
+def blew_over(t: float) -> str:
+    """The time-slip problem of a run that ended at ``t`` [s] with the car blown over."""
+    return f"{BLEW_OVER} at t = {t:.3f} s"
 TRAP_FT = 66.0            # thesis 1.1: 66-ft speed traps
 MPH = 5280.0 / 3600.0     # ft/s per mph
 HP = 550.0                # ft lbf/s per hp
@@ -135,8 +141,8 @@ def build_timeslip(crossings: dict[float, float | None], track_length: float, si
     if t_stage is None:
         problems.append("the car never left the stage beam")
     elif times[str(int(track_length))] is None:
-        ended = [q for q in problems if q.startswith("the car blew over")]
-        problems.append("finish line not reached: the car blew over" if ended
+        ended = any(q.startswith(BLEW_OVER) for q in problems)
+        problems.append(f"finish line not reached: {BLEW_OVER}" if ended
                         else "finish line not reached within the stop time")
     if signals is not None and len(signals):
         _signal_figures(slip, signals, crossings, t_stage)
@@ -167,8 +173,8 @@ def _signal_figures(slip: TimeSlip, s, crossings, t_stage):
             a, b = spin[0]
             slip.problems.append(f"sustained tire spin from t = {a:.3f} s to {b:.3f} s (slip > {SPIN_SLIP:g})")
     if ("Chassis.pitch" in s.dtype.names and np.max(s["Chassis.pitch"]) > BLOW_OVER_RAD
-            and not any(p.startswith("the car blew over") for p in slip.problems)):
-        slip.problems.append("the car blew over (pitch above 30 degrees)")
+            and not any(p.startswith(BLEW_OVER) for p in slip.problems)):
+        slip.problems.append(f"{BLEW_OVER} (pitch above 30 degrees)")
 
 
 def tire_spin_intervals(t, slip, t_from, t_to):

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import InputError, SimulationError
-from .race import BLOW_OVER_RAD, STAGE_FT, TimeSlip, build_timeslip, timing_points
+from .race import BLOW_OVER_RAD, STAGE_FT, TimeSlip, blew_over, build_timeslip, timing_points
 from .system import ComponentSystem, parse_param_overrides
 from .orchestrator.ssp import load_system
 
@@ -131,7 +131,7 @@ def simulate_reference(ssd=None, params=None, use=None, track_length: float = 13
         for te in sol.t_events[len(marks)]:
             events.append((float(te), "front lift-off/touch-down"))
         if len(sol.t_events[len(marks) + 1]):
-            problems.append(f"the car blew over at t = {sol.t_events[len(marks) + 1][0]:.3f} s")
+            problems.append(blew_over(sol.t_events[len(marks) + 1][0]))
             stop_reason = "blow-over"
         x = sol.y[:, -1].copy()
         t = t_end
