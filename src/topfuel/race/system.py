@@ -86,7 +86,8 @@ class ComponentSystem:
 
     def _schedule(self) -> list[int]:
         """Order of component evaluations so that every output is computed
-        after the inputs it feeds through from (greedy, at variable level)."""
+        after the inputs it feeds through from (greedy, at variable level), without
+        the passes nothing needs (``_prune``)."""
         valid = [set() for _ in self.comps]          # valid output names per component
         feeds = {}                                   # (dst, input name) -> (src, output name)
         for si, so, di, dn in self.links:
@@ -96,7 +97,7 @@ class ComponentSystem:
             src = feeds.get((ci, iname))
             return src is None or src[1] in valid[src[0]]
 
-        order = []
+        order, fresh = [], []                        # the passes, and the outputs each makes valid
         total = sum(len(c.OUTPUTS) for c in self.comps)
         for _ in range(4 * len(self.comps)):
             progressed = False
@@ -106,12 +107,36 @@ class ComponentSystem:
                 if new:
                     valid[ci] |= new
                     order.append(ci)
+                    fresh.append(new)
                     progressed = True
             if sum(map(len, valid)) == total:
-                return order
+                return self._prune(order, fresh)
             if not progressed:
                 break
         raise InputError(f"{self.spec.path}: algebraic loop through direct-feedthrough outputs")
+
+    def _prune(self, order: list[int], fresh: list[set]) -> list[int]:
+        """The greedy schedule without a component's pass whose newly valid outputs no component
+        evaluated before that component's next pass reads (measured: the chassis' second of three
+        passes made only its exhaust thrust valid, which nothing reads in between).  Its outputs
+        become valid at the next pass instead, from the same inputs, so every output is the same
+        number; an output not yet valid may still go stale to a neighbour in between, as in the
+        greedy order, and is final after the component's last pass."""
+        readers = {}                                 # (src comp, output name) -> destination comps
+        for si, so, di, _dn in self.links:
+            readers.setdefault((si, self.comps[si].OUTPUTS[so].name), set()).add(di)
+        k = 0
+        while k < len(order):
+            ci = order[k]
+            nxt = next((j for j in range(k + 1, len(order)) if order[j] == ci), None)
+            between = set(order[k + 1:nxt]) if nxt is not None else set()
+            if nxt is not None and not any(readers.get((ci, o), set()) & between for o in fresh[k]):
+                fresh[nxt] |= fresh[k]
+                del order[k], fresh[k]
+                k = 0
+                continue
+            k += 1
+        return order
 
     # -- evaluation -------------------------------------------------------------------
     def split(self, x):
@@ -120,7 +145,8 @@ class ComponentSystem:
     def evaluate(self, t, x):
         """Compute every output at (t, x); inputs are updated along the schedule.
         Repeated calls at the same point (solver events) reuse the last result."""
-        if t == self._last_t and np.array_equal(x, self._last_x):
+        key = x.tobytes() if isinstance(x, np.ndarray) else np.asarray(x, dtype=float).tobytes()
+        if t == self._last_t and key == self._last_x:     # the same bytes: the same point (-0.0 and 0.0 recompute)
             return self._last_xs
         xs = self.split(x)
         comps, inputs, outputs, feeds = self.comps, self.inputs, self.outputs, self._feeds
@@ -131,7 +157,7 @@ class ComponentSystem:
                 yl = y.tolist()
                 for so, di, dn in feeds[ci]:
                     inputs[di][dn] = yl[so]
-        self._last_t, self._last_x, self._last_xs = t, np.array(x, copy=True), xs
+        self._last_t, self._last_x, self._last_xs = t, key, xs
         return xs
 
     def invalidate(self):
