@@ -252,6 +252,19 @@ def test_the_front_wing_rule_is_the_least_wing_that_holds_the_nose_down():
     assert not cal._wing_is_the_crews([brown], {"Aerodynamics": {"front_wing_lift_factor": 1.1}})
 
 
+def test_a_wing_fit_takes_the_steps_of_any_fit():
+    """Issue 19: the search for the car the marks want and the rounds with the nose held down share the fit's
+    ``max_nfev`` (before, the search had all of them and each round 5 more, so the rounds stopped short)."""
+    from topfuel.studies import calibrate as cal
+
+    assert cal._wing_steps(cal.MAX_NFEV) == (10, 15)
+    for n in range(1, 120):
+        search, per_round = cal._wing_steps(n)
+        assert search >= 1 and per_round >= 1
+        if n >= 1 + cal.WING_ROUNDS:
+            assert search + cal.WING_ROUNDS * per_round <= n
+
+
 def test_the_tune_up_prior_comes_from_the_systems_own_parameter_set(tmp_path):
     """Issue 19: the tune-up prior's centre is the system's own parameter set, named by its EngineClutch.ssv
     label (the shipped set's: the thesis' 2004 race).  A copy of the shipped system (``--ssp``, as ``--write``

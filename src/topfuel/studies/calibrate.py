@@ -25,7 +25,7 @@ from scipy.optimize import least_squares
 from topfuel.components.rear_tire import TRACTION_SPEEDS_MPH
 from topfuel.components.traction_inverse import peak_table
 from topfuel.errors import InputError, SimulationError
-from topfuel.race.feasibility import MAX_LIFT_IN
+from topfuel.race.feasibility import LIFT_TOL_IN, MAX_LIFT_IN
 from topfuel.race.implementations import load_race_system as load_system
 from topfuel.race.reference import simulate_reference
 from topfuel.race.system import ComponentSystem
@@ -96,7 +96,9 @@ RTOL = 1e-5
 #: a fitted value is reported as not determined by the slip when its standard error exceeds this share of it
 UNDETERMINED_REL = 0.5
 #: the constraints of a physical car (topfuel.race.feasibility) as penalties: 1 per LIFT_SCALE in of front lift
-#: over the limit, 1 per RPM_SCALE rpm above the rev limiter's full cut, UNLOCKED_RESIDUAL for a clutch that never locks
+#: over the limit, 1 per RPM_SCALE rpm above the rev limiter's full cut, UNLOCKED_RESIDUAL for a clutch that never locks.
+#: The lift's penalty starts LIFT_TOL_IN inside the limit: a soft penalty lets the optimum overshoot where it starts
+#: (measured: a fit pressed against the 6-in limit ended at 6.00x in), and the fitted car must lift at most the limit
 LIFT_SCALE, UNLOCKED_RESIDUAL = 0.25, 10.0
 #: a joint fit's values besides FREE: (component, name, lower, upper, scale floor) -- the power-density exponent k
 #: (docs/weather.md: 0.33 estimated; 0 = the air does not matter to the engine, 1 = fuel re-jetted with the air)
@@ -125,10 +127,23 @@ CURRENT_CAR_PRIOR = {"lever_release_time": (1.0, 0.25)}
 #: ``--param Aerodynamics.front_wing_lift_factor=X`` holds a known wing.  The lift is a cliff in the setup and the
 #: marks barely see the wing while the nose is down, so the wing is set by this rule, not by the least squares.
 WING = ("Aerodynamics", "front_wing_lift_factor")
-WING_TRIGGER_IN, WING_TARGET, WING_ROUNDS, WING_STEP, WING_RANGE = 0.5, 0.5, 3, 0.05, (0.5, 2.0)
-#: optimizer steps of a fit after the wing moved: it starts from the car the marks wanted, now held down, so it
-#: only re-balances (measured on reading-2021-brown: 40 more steps took the cost from 6.4 to 5.9)
-WING_REFIT_NFEV = 5
+WING_TRIGGER_IN, WING_TARGET, WING_ROUNDS, WING_STEP, WING_RANGE = 0.5, 0.5, 2, 0.05, (0.5, 2.0)
+#: A fit that moves the wing takes the optimizer steps of any fit (``max_nfev`` in all, ``_wing_steps``):
+#: WING_SEARCH_SHARE of them find the car the marks want, the rest are shared by the rounds with the nose held
+#: down, which start from it and re-balance.  The search only has to show how far that car lifts.  Measured on
+#: reading-2021-langdon (benchmarks/fit_recorded_slips.py): before, a 40-step search and 5 steps a round (up to 55 in
+#: all) ended at cost 12.91 with the 1000-ft trap 1.19 mph fast, the rounds stopped by their step limit; a 10-step
+#: search and 15 steps in each of two rounds end at cost 10.48, the trap +0.26 mph.  The last round may leave the car
+#: at the lift limit, the thesis' own design point for the front wing (7.2: 6 in).
+WING_SEARCH_SHARE = 0.25
+
+
+def _wing_steps(max_nfev: int) -> tuple[int, int]:
+    """(the search's steps, each round's): ``max_nfev`` in all, at least one each."""
+    search = max(1, round(max_nfev * WING_SEARCH_SHARE))
+    return search, max(1, (max_nfev - search) // WING_ROUNDS)
+
+
 #: the slip whose quasi-static traction demand is the tire's peak (thesis 5.3: the hypothetical
 #: best-segment race of 2004-era cars); a current car on a current track may need its own
 TRACTION_RACE = "best-segments"
@@ -357,7 +372,7 @@ def calibrate(race_name="quickest-2004", ssd=None, rtol: float = RTOL, max_nfev:
         _Tracker(problem, x_start, progress, engine, n_fit, t0, done))
     if _wing_is_the_crews(races, overrides):
         wing0 = float(getattr(sysm.comp(WING[0]).p, WING[1]))
-        track, sol, wing = _hold_the_nose_down(problem, fit, x0, wing0, max_lift_in, progress)
+        track, sol, wing = _hold_the_nose_down(problem, fit, x0, wing0, max_lift_in, progress, max_nfev)
     else:
         (track, sol), wing = fit(x0, 0), None
     count, best = track.count, track.best
@@ -407,15 +422,18 @@ def _best_lift(track) -> float:
     return _max_lift(track.best[2])
 
 
-def _hold_the_nose_down(problem, fit, x0, wing0, max_lift_in, progress):
+def _hold_the_nose_down(problem, fit, x0, wing0, max_lift_in, progress, max_nfev=MAX_NFEV):
     """The crew's remedy for a car whose front lifts.  First the car the marks want: a fit without the lift limit
     (the other constraints held).  If that car lifts over the limit, raise the front wing until it lifts at most
     WING_TARGET of the limit (``_wing_for``), and fit again from its values with the limit held; while that fit
     is still held back by the limit (its lift within WING_TRIGGER_IN of it), once more (at most WING_ROUNDS).
+    The steps: ``_wing_steps(max_nfev)``; when that car does not lift over the limit, the fit goes on from it
+    with the limit held for the rest of ``max_nfev``.
     ``wing0``: the system's front wing.  (tracker, result, {"from", "to", "rounds", "lifts_in", "final_lift_in"} or None: the wing was not moved)."""
     comp, name = WING
+    search, per_round = _wing_steps(max_nfev)
     problem.max_lift_in = math.inf
-    track, sol = fit(x0, 0)
+    track, sol = fit(x0, 0, search)
     problem.max_lift_in = max_lift_in
     lo = w0 = wing0
     lifts, rounds, limit = [], 0, max_lift_in
@@ -428,13 +446,15 @@ def _hold_the_nose_down(problem, fit, x0, wing0, max_lift_in, progress):
                      f"fitting with the lift limit at {lo:.4g}")
         else:
             progress(f"  front wing {lo:.4g} -> {w:.4g}: the car the marks want lifts {lifts[-1]:.2f} in "
-                     f"(limit {max_lift_in:g} in); fitting again with the nose held down (round {rounds}, at most {WING_REFIT_NFEV} steps)")
+                     f"(limit {max_lift_in:g} in); fitting again with the nose held down (round {rounds}, at most {per_round} steps)")
             problem.overrides.setdefault(comp, {})[name] = lo = w
         if w is None:      # no wing holds it: the whole fit again with the limit held (a car or an infeasible one)
             track, sol = fit(track.best[1], track.count[0])
             break
-        track, sol = fit(track.best[1], track.count[0], WING_REFIT_NFEV)
+        track, sol = fit(track.best[1], track.count[0], per_round)
         limit = max_lift_in - WING_TRIGGER_IN
+    if rounds == 0 and max_nfev > search:   # the car the marks want keeps its nose down: the other steps, limit held
+        track, sol = fit(track.best[1], track.count[0], max_nfev - search)
     if lo == w0:
         _release_wing(problem)
         return track, sol, None
@@ -682,7 +702,7 @@ class _Problem:
         c.append((float(np.interp(LAUNCH_RPM_TIME, res.signals["time"], rpm)) - LAUNCH_RPM) / LAUNCH_RPM_SCALE)
         # the constraints of a physical car (topfuel.race.feasibility) as penalties
         lift = ts.max_front_lift_in or 0.0
-        c.append(max(0.0, lift - self.max_lift_in) / LIFT_SCALE)
+        c.append(max(0.0, lift - max(0.0, self.max_lift_in - LIFT_TOL_IN)) / LIFT_SCALE)
         c.append(max(0.0, rpm_max - self.rev_limit_rpm) / RPM_SCALE)
         c.append(UNLOCKED_RESIDUAL if (ts.clutch_lock_ft is None and ts.elapsed_time is not None) else 0.0)
         res.info["rev_limit_rpm"] = self.rev_limit_rpm
