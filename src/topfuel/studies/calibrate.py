@@ -133,8 +133,9 @@ WING_TRIGGER_IN, WING_TARGET, WING_ROUNDS, WING_STEP, WING_RANGE = 0.5, 0.5, 2, 
 #: down, which start from it and re-balance.  The search only has to show how far that car lifts.  Measured on
 #: reading-2021-langdon (benchmarks/fit_recorded_slips.py): before, a 40-step search and 5 steps a round (up to 55 in
 #: all) ended at cost 12.91 with the 1000-ft trap 1.19 mph fast, the rounds stopped by their step limit; a 10-step
-#: search and 15 steps in each of two rounds end at cost 10.48, the trap +0.26 mph.  The last round may leave the car
-#: at the lift limit, the thesis' own design point for the front wing (7.2: 6 in).
+#: search and 15 steps in each of two rounds end at cost 10.48, the trap +0.26 mph (before the lift penalty's start
+#: moved 0.05 in inside the limit; +0.28 mph after).  The last round may leave the car at the lift limit, the
+#: thesis' own design point for the front wing (7.2: 6 in).
 WING_SEARCH_SHARE = 0.25
 
 
