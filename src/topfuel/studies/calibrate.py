@@ -446,7 +446,8 @@ def _hold_the_nose_down(problem, fit, x0, wing0, max_lift_in, progress, max_nfev
             progress(f"  front wing: even {WING_RANGE[1]:g} x does not hold this car's front down; "
                      f"fitting with the lift limit at {lo:.4g}")
         else:
-            progress(f"  front wing {lo:.4g} -> {w:.4g}: the car the marks want lifts {lifts[-1]:.2f} in "
+            whose = "the car the marks want" if rounds == 1 else f"round {rounds - 1}'s car"
+            progress(f"  front wing {lo:.4g} -> {w:.4g}: {whose} lifts {lifts[-1]:.2f} in "
                      f"(limit {max_lift_in:g} in); fitting again with the nose held down (round {rounds}, at most {per_round} steps)")
             problem.overrides.setdefault(comp, {})[name] = lo = w
         if w is None:      # no wing holds it: the whole fit again with the limit held (a car or an infeasible one)
