@@ -115,6 +115,8 @@ JOINT_FREE = [("EngineClutch", "power_density_exponent", 0.0, 1.5, 0.1),
 #: ("the first second").
 #: Measured on the three Reading 2021 slips (benchmarks/fit_recorded_slips.py, docs/calibration.md): the 2004 car's
 #: release from launch left Langdon's 60 ft at +8.7 ms and Kalitta's 1000-ft trap at +1.72 mph.
+#: what each JOINT_FREE value needs the runs to vary (a key of ``_spread``): k the air, c the track temperature
+JOINT_CONDITION = {"power_density_exponent": "power_density_ratio", "grip_temperature_coefficient": "track_temperature"}
 CURRENT_CAR_FREE = [("EngineClutch", "lever_release_time", 0.0, 2.0, 0.1)]
 CURRENT_CAR_PRIOR = {"lever_release_time": (1.0, 0.25)}
 #: The front wing is the crew's lever on the car's pitch: the thesis' wing study (7.2) sets the front wing of each
@@ -721,9 +723,7 @@ def _no_effect_at_start(xv, x0, free, runs, rho_ref, joint):
     if not joint:
         return xv
     spread = _spread(runs, rho_ref)
-    flat = {name: (key not in spread or spread[key][0] == spread[key][1])
-            for name, key in (("power_density_exponent", "power_density_ratio"),
-                              ("grip_temperature_coefficient", "track_temperature"))}
+    flat = {name: (key not in spread or spread[key][0] == spread[key][1]) for name, key in JOINT_CONDITION.items()}
     for i, (_c, n) in enumerate(free):
         if flat.get(n):
             xv[i] = x0[i]
@@ -781,12 +781,12 @@ def exponent_verdicts(cal: Calibration) -> list[str]:
     """A joint fit's word on the power-density exponent k and the grip's track-temperature
     coefficient: each fitted with its sigma, or why (with the numbers) these runs cannot determine it."""
     out = []
-    for name, what, span_key, unit in (("EngineClutch.power_density_exponent", "power-density exponent k",
-                                        "power_density_ratio", ""),
-                                       ("RearTire.grip_temperature_coefficient", "grip's track-temperature coefficient c",
-                                        "track_temperature", " 1/degF")):
+    for name, what, unit in (("EngineClutch.power_density_exponent", "power-density exponent k", ""),
+                             ("RearTire.grip_temperature_coefficient", "grip's track-temperature coefficient c",
+                              " 1/degF")):
         if name not in (cal.names or []):
             continue
+        span_key = JOINT_CONDITION[name.split(".", 1)[1]]
         v, sg = cal.free_values()[name], cal.sigma[name]
         span = cal.spread.get(span_key)
         if span_key == "power_density_ratio":
