@@ -231,7 +231,7 @@ def test_the_front_wing_rule_is_the_least_wing_that_holds_the_nose_down():
     race = load_race("quickest-2004")
     spec = load_race_system(None)
     sysm = ComponentSystem(spec)
-    runs, _rho, _tt = cal._runs([race], False, spec, {})
+    runs, _rho, _tt, _spread = cal._runs([race], False, spec, {})
     free = _free_names()
     x = np.array([getattr(sysm.comp(c).p, n) for c, n in free])
     problem = cal._Problem(None, runs, 1e-5, free, {}, traction_peaks("best-segments", system=sysm),
@@ -288,16 +288,16 @@ def test_a_joint_fits_unseen_exponents_are_put_back_at_their_start():
     any run, so the fit's drift in them is not a value (predict_loo's Kalitta fold left k at 1.49)."""
     from types import SimpleNamespace
 
-    from topfuel.studies.calibrate import _no_effect_at_start
+    from topfuel.studies.calibrate import _no_effect_at_start, _spread
 
     free = [("EngineClutch", "fuel_full"), ("EngineClutch", "power_density_exponent"),
             ("RearTire", "grip_temperature_coefficient")]
     x0, xv = [1.3, 0.33, 0.0], [1.31, 1.49, 0.004]
 
-    def runs(ratios, temps):
-        return [(SimpleNamespace(track_temperature_F=t), {"EngineClutch": {"power_density_ratio": r}}, [], [])
-                for r, t in zip(ratios, temps)]
-    assert list(_no_effect_at_start(xv, x0, free, runs([1.0, 1.0], [101.0, 101.0]), 0.0023, True)) == [1.31, 0.33, 0.0]
-    assert list(_no_effect_at_start(xv, x0, free, runs([1.0, 0.93], [101.0, None]), 0.0023, True)) == [1.31, 1.49, 0.0]
-    assert list(_no_effect_at_start(xv, x0, free, runs([1.0, 0.93], [90.0, 101.0]), 0.0023, True)) == xv
-    assert list(_no_effect_at_start(xv, x0, free[:1] + free[1:], runs([1.0], [90.0]), 0.0023, False)) == xv
+    def runs(ratios, temps):      # the runs' spread, as calibrate's _runs gives it
+        return _spread([(SimpleNamespace(track_temperature_F=t), {"EngineClutch": {"power_density_ratio": r}}, [], [])
+                        for r, t in zip(ratios, temps)], 0.0023)
+    assert list(_no_effect_at_start(xv, x0, free, runs([1.0, 1.0], [101.0, 101.0]), True)) == [1.31, 0.33, 0.0]
+    assert list(_no_effect_at_start(xv, x0, free, runs([1.0, 0.93], [101.0, None]), True)) == [1.31, 1.49, 0.0]
+    assert list(_no_effect_at_start(xv, x0, free, runs([1.0, 0.93], [90.0, 101.0]), True)) == xv
+    assert list(_no_effect_at_start(xv, x0, free[:1] + free[1:], runs([1.0], [90.0]), False)) == xv

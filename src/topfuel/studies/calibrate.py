@@ -105,6 +105,8 @@ LIFT_SCALE, UNLOCKED_RESIDUAL = 0.25, 10.0
 #: and the grip's track-temperature coefficient [1/degF]
 JOINT_FREE = [("EngineClutch", "power_density_exponent", 0.0, 1.5, 0.1),
               ("RearTire", "grip_temperature_coefficient", -0.02, 0.02, 0.002)]
+#: what each JOINT_FREE value needs the runs to vary (a key of ``_spread``): k the air, c the track temperature
+JOINT_CONDITION = {"power_density_exponent": "power_density_ratio", "grip_temperature_coefficient": "track_temperature"}
 #: A current car's clutch (docs/model.md section 6, after MotoIQ's account of a Don Schumacher Racing car of about
 #: 2013): "for the first second" only the six primary levers act, then the timer applies the other twelve one by one,
 #: fully engaged nearly 3 s into the run.  The thesis' 2004 car releases its levers from the launch
@@ -115,8 +117,6 @@ JOINT_FREE = [("EngineClutch", "power_density_exponent", 0.0, 1.5, 0.1),
 #: ("the first second").
 #: Measured on the three Reading 2021 slips (benchmarks/fit_recorded_slips.py, docs/calibration.md): the 2004 car's
 #: release from launch left Langdon's 60 ft at +8.7 ms and Kalitta's 1000-ft trap at +1.72 mph.
-#: what each JOINT_FREE value needs the runs to vary (a key of ``_spread``): k the air, c the track temperature
-JOINT_CONDITION = {"power_density_exponent": "power_density_ratio", "grip_temperature_coefficient": "track_temperature"}
 CURRENT_CAR_FREE = [("EngineClutch", "lever_release_time", 0.0, 2.0, 0.1)]
 CURRENT_CAR_PRIOR = {"lever_release_time": (1.0, 0.25)}
 #: The front wing is the crew's lever on the car's pitch: the thesis' wing study (7.2) sets the front wing of each
@@ -362,7 +362,7 @@ def calibrate(race_name="quickest-2004", ssd=None, rtol: float = RTOL, max_nfev:
     if traction_race is None:
         traction_race = (",".join(names_in) + f",{TRACTION_RACE}") if joint else default_traction_race(names_in[0])
     peaks = traction_peaks(traction_race, system=sysm)
-    runs, rho_ref, tt_ref = _runs(races, joint, spec, overrides)
+    runs, rho_ref, tt_ref, spread = _runs(races, joint, spec, overrides)
     tag = (lambda race: f"{race.name}: ") if joint else (lambda race: "")
     prior = _tune_up_prior(free, x0, races[0], spec)
     labels = _labels(runs, tag) + [f"tune-up prior {free[i][1]}" for i, _, _ in prior]
@@ -391,7 +391,7 @@ def calibrate(race_name="quickest-2004", ssd=None, rtol: float = RTOL, max_nfev:
         from topfuel.race.weather import reference_density
         rho_ref = overrides.get("Aerodynamics", {}).get("air_density") or reference_density(spec)
         tt_ref = races[0].track_temperature_F
-    return Calibration(races[0], problem.split(_no_effect_at_start(best[1], x0, free, runs, rho_ref, joint)),
+    return Calibration(races[0], problem.split(_no_effect_at_start(best[1], x0, free, spread, joint)),
                        peaks, sol, count[0], fits[0],
                        {n: float(sg) for n, sg in zip(names, sigma)}, corr, undetermined,
                        time.perf_counter() - t0, errors, dict(zip(labels, map(float, best[3]))),
@@ -399,7 +399,7 @@ def calibrate(race_name="quickest-2004", ssd=None, rtol: float = RTOL, max_nfev:
                        run_overrides={race.name: own for race, own, *_ in runs}, covariance=cov, names=names,
                        infeasible=infeasible, max_lift_in=max_lift_in,
                        reference={"air_density": rho_ref, "track_temperature": tt_ref},
-                       spread=_spread(runs, rho_ref) if joint else {}, wing=wing)
+                       spread=spread, wing=wing)
 
 
 def _least_squares(x_start, bounds, x_scale, max_nfev, track):
@@ -599,8 +599,9 @@ def _labels(runs, tag) -> list[str]:
 
 
 def _runs(races, joint, spec, overrides):
-    """([(race, its own overrides, marks, traps)], reference air density, reference track temperature):
-    a joint fit's runs each with its slip's air and track temperature against the first run's."""
+    """([(race, its own overrides, marks, traps)], reference air density, reference track temperature, spread):
+    a joint fit's runs each with its slip's air and track temperature against the first run's, and what varies
+    between them (``_spread``; {} for one run)."""
     from topfuel.race.track import beams
     from topfuel.race.weather import race_weather
 
@@ -615,7 +616,7 @@ def _runs(races, joint, spec, overrides):
                              "Aerodynamics.air_density or --weather")
         marks = [d for d in sorted(race.mark_times) if d in beams(race.finish_ft)]
         runs.append((race, own, marks, sorted(race.trap_speeds_mph)))
-    return runs, rho_ref, tt_ref
+    return runs, rho_ref, tt_ref, (_spread(runs, rho_ref) if joint else {})
 
 
 def _slip_errors(race, marks, traps, ts) -> dict:
@@ -713,16 +714,16 @@ class _Problem:
         return r, c, res, s_max, rpm_min, rpm_max
 
 
-def _no_effect_at_start(xv, x0, free, runs, rho_ref, joint):
+def _no_effect_at_start(xv, x0, free, spread, joint):
     """A joint fit's values with the JOINT_FREE ones the runs cannot see put back at their start (the parameter
     set's): k when every run has the same air (rho/rho_ref is 1 in each, so rho^k is 1 whatever k), c when every
     run has the same track temperature or none.  They have no effect on any fitted run, so the optimizer's finite
     differences could leave them anywhere (measured: k at 1.49 of its 1.5 bound, predict_loo.py's Kalitta fold), and
-    a prediction on another air or track would carry that.  The fit's report marks them not determined."""
+    a prediction on another air or track would carry that.  The fit's report marks them not determined.
+    ``spread``: what varies between the runs (``_spread``)."""
     xv = np.array(xv, dtype=float)
     if not joint:
         return xv
-    spread = _spread(runs, rho_ref)
     flat = {name: (key not in spread or spread[key][0] == spread[key][1]) for name, key in JOINT_CONDITION.items()}
     for i, (_c, n) in enumerate(free):
         if flat.get(n):
